@@ -61,6 +61,8 @@ def bench_tick_work(smoke: bool) -> None:
 
 
 def bench_studies(smoke: bool) -> None:
+    if not smoke:
+        run_script("bench/study_speed.py")
     sys.path.insert(0, str(ROOT))
     from feed_axis_sim.analysis.servo_studies import STUDIES
     from feed_axis_sim.params import load_run_config

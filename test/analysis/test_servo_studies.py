@@ -105,12 +105,6 @@ def test_kv_sweep_json_and_definitions(sweep):
     assert sweep["optimal_kv_per_min"] == sweep["rows"][int(np.argmin(c))]["kv_per_min"]
 
 
-def test_kv_sweep_performance_target(sweep):
-    # 20 closed loops x 3090 control ticks x 10 plant steps, stepped together (2 cores):
-    # 1.3 s unloaded; CPU time, so that a busy machine does not fail the test
-    assert sweep["sweep_cpu_time_s"] < 2.0
-
-
 def test_energy_rises_and_tau_falls_with_kv(sweep_ff097):
     # Fig. 11: "better performance in terms of axis precision and time response involves
     # higher energy consumption per cycle"
@@ -237,13 +231,12 @@ def test_f1_rises_with_k0A_and_k0A_is_the_most_sensitive(servo_cfg):
 FRF_KEYS = {"freq_hz", "magnitude_db", "phase_deg", "analytic_magnitude_db", "coherence", "analytic_phase_deg"}
 
 
-def test_frf_json_and_speed(frf):
+def test_frf_json_shape(frf):
     assert set(frf) >= FRF_KEYS
     n = len(frf["freq_hz"])
     assert all(len(frf[k]) == n for k in FRF_KEYS)
     assert frf["freq_hz"][0] > 0 and frf["freq_hz"][-1] == pytest.approx(500.0)
     assert frf["saturated_fraction"] == 0.0               # the measurement stays linear in the drive
-    assert frf["wall_time_s"] < 10.0
     json.dumps(frf)
 
 

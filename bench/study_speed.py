@@ -1,0 +1,56 @@
+"""Bench: the servo studies' speed targets, with the share of numba compilation stated.
+
+The kv sweep (20 closed loops of Table 1 stepped together) and the FRF study are run twice in
+this process: the first call includes numba's compilation (``NUMBA_CACHE_DIR`` points at an
+empty directory, so nothing is loaded from an earlier run's cache), the second is warm. The
+baseline of the sweep is one scalar batch run of the same cycle times the number of gains.
+
+    .venv/bin/python bench/study_speed.py
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="numba-cold-")
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from feed_axis_sim.analysis.servo_studies import STUDIES  # noqa: E402
+from feed_axis_sim.params import load_run_config  # noqa: E402
+from feed_axis_sim.sim.machines import build_machine  # noqa: E402
+from feed_axis_sim.sim.schedule import run_batch  # noqa: E402
+
+
+def line(name: str, value: float, unit: str, base: float, note: str = "") -> None:
+    print(f"{name}: {value:.4g} {unit} (baseline: {base:.4g} {unit}, ratio: {value / base:.3g}){note}", flush=True)
+
+
+def main() -> None:
+    cfg = load_run_config(ROOT / "config" / "servo_axis.yaml")
+    cold = STUDIES["servo-kv-sweep"](cfg, None)
+    warm = STUDIES["servo-kv-sweep"](cfg, None)
+    run_batch(build_machine(cfg))                       # compiles the scalar kernels
+    t0 = time.perf_counter()
+    run_batch(build_machine(cfg))
+    n = len(warm["rows"])
+    t_one = time.perf_counter() - t0
+    line("kv_sweep_cpu", warm["sweep_cpu_time_s"], "s", t_one * n,
+         note=f"  [{n} gains stepped together, warm; baseline: {n} warm scalar batch runs (wall); target < 2 s]")
+    compile_s = cold["wall_time_s"] - warm["wall_time_s"]
+    line("kv_sweep_study_wall_cold", cold["wall_time_s"], "s", warm["wall_time_s"],
+         note=f"  [the whole study, first call with an empty numba cache, minus the warm call: "
+         f"{compile_s:.2f} s (the R-row stepper is numpy: nothing of it is compiled); baseline: the warm call]")
+    frf_cold = STUDIES["servo-frf"](cfg, None)
+    frf = STUDIES["servo-frf"](cfg, None)
+    line("frf_study_wall", frf["wall_time_s"], "s", 10.0,
+         note=f"  [warm; cold {frf_cold['wall_time_s']:.2f} s; baseline: the 10 s target]")
+
+
+if __name__ == "__main__":
+    main()
