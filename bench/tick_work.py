@@ -29,7 +29,7 @@ def main() -> None:
     import feed_axis_msgs.msg as fam
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from feed_axis_sim.nodes.common import msg_to_record, record_to_msg
+    from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sim.inputs import InputCheck
     from feed_axis_sim.sim.machines import build_machine

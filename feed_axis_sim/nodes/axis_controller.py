@@ -15,8 +15,10 @@ import time
 from feed_axis_msgs.msg import DriveCommand, PlantState
 from rclpy.duration import Duration
 
-from feed_axis_sim.nodes.common import (STALE_S, LoopTimer, SetpointJoin, SuiteNode, msg_to_record,
-                                        record_to_msg, run_node, stream_qos)
+from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
+from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck

@@ -18,7 +18,7 @@ from rosgraph_msgs.msg import Clock
 
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.reader import iter_raw, topic_types
-from feed_axis_sim.nodes.common import stream_qos
+from feed_axis_sim.nodes.qos import stream_qos
 
 
 def message_class(msgtype: str) -> type:

@@ -1,4 +1,4 @@
-"""What every node shares: configuration from ROS parameters, QoS, record <-> message, main().
+"""The base of the suite's nodes and their main(): parameters, status, diagnostics, the end of a run.
 
 Nodes are thin: they build their stage from :mod:`feed_axis_sim.sim.machines` with the same
 parameter file as the batch path, convert messages to records at the edge and back, and
@@ -6,262 +6,44 @@ leave every number to the core.
 """
 from __future__ import annotations
 
-import array
-import dataclasses
 import faulthandler
-import functools
 import gc
-import math
 import os
 import signal
 import sys
 import time
-from collections import deque
 from typing import Any, Callable
 
 import feed_axis_msgs.msg as fam
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from feed_axis_sim.control.guard import extrapolate
-from feed_axis_sim.params import (ROS_OWN_PARAMETERS, ParameterError, RunConfig, build,
-                                  parse_run_config, runtime_parameters, unflatten)
+from feed_axis_sim.nodes.conversion import record_to_msg
+from feed_axis_sim.nodes.parameters import SuiteParameters
+from feed_axis_sim.nodes.qos import status_qos
+from feed_axis_sim.params import ParameterError, RunConfig, parse_run_config, unflatten
 from feed_axis_sim.sim.inputs import SequenceCheck
 from feed_axis_sim.sim.machines import Machine, build_machine
 from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.sim.runtime import FUTURE_S
 
-__all__ = ["STALE_S", "SuiteNode", "run_node", "stream_qos", "status_qos", "record_to_msg", "msg_to_record",
-           "stamp_of", "SetpointJoin",
-           "LoopTimer"]
-
-# DDS stays on loopback whatever started us.
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-
-#: realtime: an input older than this is stale (its producer died or stalled)
-STALE_S = 0.1
-
-#: realtime: how far ahead of the run's clock a sample's stamp may be before it is refused as
-#: from the future (the nodes read one monotonic clock: this covers only reading and scheduling)
-FUTURE_S = 0.5
+__all__ = ["SuiteNode", "run_node", "REALTIME_CRITICAL"]
 
 #: the nodes on the realtime critical path (ros.realtime_priority applies to them)
 REALTIME_CRITICAL = ("plant_integrator", "axis_controller", "setpoint_generator")
 
-#: node-level parameters set by the launcher (not part of a machine's parameter file).
-#: peers: listeners of the setpoint and state streams (controller, monitor, recorder);
-#: wait_for: comma-separated node names whose "ready" the plant awaits before tick 0
-SUITE_PARAMETERS = {"peers": 0, "wait_for": "", "status_file": "", "record_dir": "", "run_name": ""}
-
-
-def stream_qos(mode: str) -> QoSProfile:
-    """Lockstep: reliable and keep-all, nothing may be lost. Realtime: latest values, best
-    effort (as sensor data): a stalled reader must never block its writer, and a lost sample
-    shows as a gap in ``seq``."""
-    if mode == "lockstep":
-        return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-
-
-def status_qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def stamp_of(msg: Any) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-@functools.cache
-def _field_plan(rec_cls: type) -> tuple[tuple[str, bool], ...]:
-    """(name, declared as np.ndarray) of each field of a record class but ``stamp_ns``: the
-    conversions run for every message on the critical path, dataclasses.fields() each time
-    cost a quarter of them."""
-    return tuple((f.name, f.type is np.ndarray or f.type == "np.ndarray")
-                 for f in dataclasses.fields(rec_cls) if f.name != "stamp_ns")
-
-
-def msg_to_record(msg: Any, rec_cls: type) -> Any:
-    """The record of a received message (inverse of :func:`record_to_msg`, bit-exact floats)."""
-    kw: dict[str, Any] = {"stamp_ns": stamp_of(msg)}
-    for name, as_ndarray in _field_plan(rec_cls):
-        v = getattr(msg, name)
-        if isinstance(v, array.array):
-            v = np.frombuffer(v, dtype=np.float64).copy() if as_ndarray else tuple(v)
-        elif isinstance(v, np.ndarray):
-            v = tuple(float(e) for e in v)
-        elif isinstance(v, list):
-            v = tuple(v)
-        kw[name] = v
-    return rec_cls(**kw)
-
-
-def record_to_msg(rec: Any, msg_cls: type) -> Any:
-    """A ROS message from a record of :mod:`feed_axis_sim.sim.records` (same field names)."""
-    msg = msg_cls()
-    sec, nsec = divmod(rec.stamp_ns, 1_000_000_000)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-    for k, _ in _field_plan(type(rec)):
-        v = getattr(rec, k)
-        if isinstance(v, np.ndarray):
-            v = array.array("d", v.tobytes()) if v.ndim else float(v)
-        elif isinstance(v, tuple) and v and isinstance(v[0], float):
-            cur = getattr(msg, k)
-            v = np.array(v) if isinstance(cur, np.ndarray) else array.array("d", v)
-        elif isinstance(v, tuple):
-            v = list(v)
-        setattr(msg, k, v)
-    return msg
-
-
-class SetpointJoin:
-    """Pairs each state with the setpoint the schedule holds at its tick.
-
-    Lockstep: state k goes with setpoint k // d_sp, waiting (in order) while that setpoint is
-    still on its way; the two topics are not ordered against each other. Realtime: the latest
-    setpoint, and ``handle_in_realtime`` says whether a state triggers ``handle`` at once (the
-    monitor) or a timer of the node uses :attr:`latest_setpoint` / :attr:`latest_state` (the
-    controller).
-    """
-
-    def __init__(self, d_sp: int, lockstep: bool, handle: Callable[[Any, Any], None],
-                 handle_in_realtime: bool, setpoint_period: float,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
-        self.clock = clock
-        self.d_sp, self.lockstep, self.handle = d_sp, lockstep, handle
-        self.handle_in_realtime = handle_in_realtime
-        self.setpoints: dict[int, Any] = {}
-        self.pending: deque = deque()
-        self.latest_setpoint: Any = None
-        self.latest_state: Any = None
-        self.n_done = 0
-        self.setpoint_arrival = clock()
-        self.grace = 1.5 * setpoint_period     # an on-time sample may come up to a period late
-
-    def add_setpoint(self, sp: Any) -> None:
-        if self.lockstep:
-            # a duplicated seq keeps the first sample; one older than the tick being paired
-            # is done with: neither may change a paired value or stay in memory
-            if sp.seq in self.setpoints or sp.seq < self._last_j:
-                self.duplicates += 1
-                return
-        self.latest_setpoint = sp
-        self.setpoint_arrival = self.clock()
-        if self.lockstep:
-            self.setpoints[sp.seq] = sp
-            self._drain()
-
-    duplicates = 0
-    _last_j = 0         # the setpoint tick of the last paired state
-
-    def add_state(self, st: Any) -> None:
-        self.latest_state = st
-        if self.lockstep:
-            self.pending.append(st)
-            self._drain()
-        elif self.handle_in_realtime and self.latest_setpoint is not None:
-            self.handle(self.current_setpoint(self.clock()), st)
-            self.n_done += 1
-
-    def current_setpoint(self, now: float) -> Any:
-        """Realtime: the latest setpoint, continued over the periods the stream has missed
-        beyond ``grace`` (a late generator is not a following error), and stopped where the
-        stream went stale (STALE_S). A setpoint without velocity (a pulse train) holds."""
-        sp = self.latest_setpoint
-        age = now - self.setpoint_arrival
-        if age <= self.grace or not hasattr(sp, "velocity"):
-            return sp
-        return extrapolate(sp, min(age, STALE_S) - self.grace, stop=age > STALE_S)
-
-    def _drain(self) -> None:
-        while self.pending:
-            st = self.pending[0]
-            j = st.seq // self.d_sp
-            sp = self.setpoints.get(j)
-            if sp is None:
-                return          # the setpoint of this tick is still on its way
-            self.pending.popleft()
-            for old in range(self._last_j, j):   # held setpoints before j are done with
-                self.setpoints.pop(old, None)
-            self._last_j = j
-            self.handle(sp, st)
-            self.n_done += 1
-
-
-class LoopTimer:
-    """Measures the period of a fixed-rate loop: mean, p99, max, overruns (period > 1.5 T),
-    on the loop's own ``clock`` [s] (the wall clock, or ROS time with use_sim_time).
-
-    Bounded in memory and time however long the run: the periods go into a histogram of
-    ``BIN_S`` bins (the p99 is read from it, to that resolution; longer periods than the
-    histogram holds count in its last bin), the mean and the max are exact."""
-
-    BIN_S = 10e-6
-    N_BINS = 20_000         # 0.2 s
-
-    def __init__(self, period: float, clock: Callable[[], float] = time.perf_counter) -> None:
-        self.period = period
-        self.clock = clock
-        self._last: float | None = None
-        self.counts = np.zeros(self.N_BINS, dtype=np.int64)
-        self.cycles = self.overruns = 0
-        self.total = self.max = 0.0
-        # the window since the last window_stats(): the totals then, and its own max
-        self._w0 = (self.counts.copy(), 0, 0.0, 0)
-        self._wmax = 0.0
-
-    def tick(self) -> None:
-        now = self.clock()
-        if self._last is not None:
-            dt = now - self._last
-            self.counts[min(int(dt / self.BIN_S), self.N_BINS - 1)] += 1
-            self.cycles += 1
-            self.total += dt
-            self.max = max(self.max, dt)
-            self._wmax = max(self._wmax, dt)
-            self.overruns += dt > 1.5 * self.period
-        self._last = now
-
-    def _stats(self, counts: np.ndarray, cycles: int, total: float, pmax: float, overruns: int) -> dict:
-        if not cycles:
-            return {"period_mean_s": math.nan, "period_p99_s": math.nan, "period_max_s": math.nan,
-                    "overruns": 0, "cycles": 0}
-        k = int(np.searchsorted(np.cumsum(counts), 0.99 * cycles))
-        return {"period_mean_s": total / cycles, "period_p99_s": min((k + 1) * self.BIN_S, pmax),
-                "period_max_s": pmax, "overruns": int(overruns), "cycles": int(cycles)}
-
-    def stats(self) -> dict[str, float]:
-        """The whole run."""
-        return self._stats(self.counts, self.cycles, self.total, self.max, self.overruns)
-
-    def window_stats(self) -> dict[str, float]:
-        """Since the last call (then a new window starts): what a soak samples."""
-        c0, n0, t0, o0 = self._w0
-        out = self._stats(self.counts - c0, self.cycles - n0, self.total - t0, self._wmax, self.overruns - o0)
-        self._w0, self._wmax = (self.counts.copy(), self.cycles, self.total, self.overruns), 0.0
-        return out
-
-
-class SuiteNode(Node):
+class SuiteNode(SuiteParameters, Node):
     """Base of the suite's nodes: loads and validates the machine's parameters on start-up."""
-
-    #: node-level parameters of this node beyond SUITE_PARAMETERS, with their defaults
-    NODE_PARAMETERS: dict[str, Any] = {}
 
     def __init__(self, name: str) -> None:
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          allow_undeclared_parameters=True)
-        flat = {n: p.value for n, p in self._parameters.items()}
-        suite = {k: flat.pop(k, d) for k, d in {**SUITE_PARAMETERS, **self.NODE_PARAMETERS}.items()}
-        self._flat = dict(flat)
-        self.peers = int(suite["peers"])
-        self.status_file = str(suite["status_file"])
-        self.suite = suite
+        flat, self.suite = self.read_parameters()
+        self.peers = int(self.suite["peers"])
+        self.status_file = str(self.suite["status_file"])
         self.cfg: RunConfig = parse_run_config(unflatten(flat), "ros parameters")
         self.machine: Machine = build_machine(self.cfg)
         self.mode = self.cfg.clock_mode
@@ -270,9 +52,7 @@ class SuiteNode(Node):
         # realtime on an external /clock (a cell simulator, a bag played with --clock): the
         # loops pace on ROS time; the node's timers follow it by themselves
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
-        self._runtime_sections: list[tuple[str, type, set, Callable[[Any], None]]] = []
-        self._runtime_node: dict[str, tuple[Callable[[Any], str | None], Callable[[Any], None]]] = {}
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._warned: set[str] = set()
         if self.mode == "realtime" and name in REALTIME_CRITICAL and self.cfg.ros.realtime_priority:
             self._set_realtime_priority(self.cfg.ros.realtime_priority)
         msgtype, self.setpoint_record = self.machine.setpoint_type
@@ -334,58 +114,6 @@ class SuiteNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(arr)
 
-    def enable_runtime_parameters(self, section: str, params_cls: type,
-                                  apply: Callable[[Any], None]) -> None:
-        """Let ``section.*`` parameters change while running (``ros2 param set``).
-
-        A change is validated by building ``params_cls`` from the whole section with the new
-        values (the same schema as at start-up); a refused change leaves the old value and
-        the node running. Fields not marked runtime in the schema are structural.
-        """
-        self._runtime_sections.append((section, params_cls, runtime_parameters(params_cls, section + "."), apply))
-
-    def enable_runtime_node_parameter(self, name: str, check: Callable[[Any], str | None],
-                                      apply: Callable[[Any], None]) -> None:
-        """A node-level parameter that may change while running: ``check(value)`` returns why
-        a value is refused (None: accepted)."""
-        self._runtime_node[name] = (check, apply)
-
-    def _on_set_parameters(self, params: list):
-        """Every parameter change of this node: accepted whole or refused whole with a reason;
-        whatever no runtime section or node-level rule allows is refused (structural, or not a
-        parameter of this node), so nothing is ever silently taken and ignored."""
-        from rcl_interfaces.msg import SetParametersResult
-        changes = {p.name: p.value for p in params}
-        updates: list[tuple[Callable[[Any], None], Any]] = []
-        for name, value in changes.items():
-            if name in ROS_OWN_PARAMETERS:
-                continue
-            if name in self._runtime_node:
-                check, apply = self._runtime_node[name]
-                why = check(value)
-                if why:
-                    return SetParametersResult(successful=False, reason=f"parameter '{name}': {why}")
-                updates.append((apply, value))
-            elif not any(name in allowed for _, _, allowed, _ in self._runtime_sections):
-                known = name in self._flat or name in self.suite
-                why = ("is structural and cannot change at runtime (restart with a new parameter file)"
-                       if known else "is not a parameter of this node")
-                return SetParametersResult(successful=False, reason=f"parameter '{name}' {why}")
-        flat = dict(self._flat)
-        flat.update({k: v for k, v in changes.items() if k in self._flat})
-        for section, params_cls, allowed, apply in self._runtime_sections:
-            if any(name in allowed for name in changes):
-                try:
-                    updates.append((apply, build(params_cls, unflatten(flat).get(section, {}), section + ".")))
-                except ParameterError as err:
-                    return SetParametersResult(successful=False, reason=str(err))
-        for apply, value in updates:
-            apply(value)
-        self._flat = flat
-        if updates:
-            self.get_logger().info(f"runtime parameters changed: {changes}")
-        return SetParametersResult(successful=True)
-
     def warn_once(self, key: str | None, text: str) -> None:
         """A warning on the log and on /diagnostics, logged once per key (every time for
         key None); /diagnostics keeps the last ten."""
@@ -396,7 +124,6 @@ class SuiteNode(Node):
         self.warnings.append(text)
         del self.warnings[:-10]
 
-    _warned: set = set()
 
     def reject(self, topic: str, reason: str) -> None:
         """An incoming sample dropped at the edge (:mod:`feed_axis_sim.sim.inputs`): counted
@@ -553,6 +280,7 @@ def run_node(factory: Callable[[], SuiteNode], args: list[str] | None = None) ->
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.append(True))
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")     # DDS stays on loopback
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     code = 0
     node = None

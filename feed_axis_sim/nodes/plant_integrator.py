@@ -21,8 +21,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from feed_axis_sim.models.base import DivergenceError
-from feed_axis_sim.nodes.common import (STALE_S, LoopTimer, SuiteNode, msg_to_record, record_to_msg,
-                                        run_node, stream_qos)
+from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
+from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StatusSample
 

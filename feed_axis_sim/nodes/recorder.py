@@ -16,7 +16,8 @@ from pathlib import Path
 import feed_axis_msgs.msg as fam
 
 from feed_axis_sim.bag.writer import BagWriter, run_info
-from feed_axis_sim.nodes.common import SuiteNode, run_node, status_qos, stream_qos
+from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.qos import status_qos, stream_qos
 from feed_axis_sim.params import to_plain
 from feed_axis_sim.sim.machines import topic_types
 

@@ -21,7 +21,10 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
 from feed_axis_sim.nodes.cell import CELL_PARAMETERS, CellInterfaces
-from feed_axis_sim.nodes.common import LoopTimer, SuiteNode, record_to_msg, run_node, stream_qos
+from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.conversion import record_to_msg
+from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.sim.runtime import LoopTimer
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
 
 #: how many control ticks the generator may run ahead of /clock in lockstep, beyond one

@@ -1,5 +1,5 @@
 """Property-based (hypothesis): malformed and wild messages into what the nodes do with an
-incoming message, without DDS: message -> record (nodes.common.msg_to_record), the edge
+incoming message, without DDS: message -> record (nodes.conversion.msg_to_record), the edge
 checks (sim.inputs), then the stage the node feeds (controller, plant, monitor).
 
 Whatever arrives, a node never raises, and what it publishes is finite: a sample is either
@@ -18,7 +18,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from feed_axis_sim.models.base import DivergenceError
-from feed_axis_sim.nodes.common import SetpointJoin, msg_to_record, record_to_msg
+from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
+from feed_axis_sim.sim.runtime import SetpointJoin
 from feed_axis_sim.params import load_run_config
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.machines import build_machine

@@ -98,7 +98,7 @@ def test_recorder_executable_writes_what_it_hears(probe, tmp_path):
     from feed_axis_msgs.msg import RunStatus
     pnode, ex = probe
     feed = _inputs(pnode)
-    from feed_axis_sim.nodes.common import status_qos
+    from feed_axis_sim.nodes.qos import status_qos
     status = pnode.create_publisher(RunStatus, "run_status", status_qos())
     proc = _start("recorder", "-p", f"record_dir:={tmp_path}", "-p", "run_name:=rec")
     try:

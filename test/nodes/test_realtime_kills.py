@@ -19,7 +19,7 @@ import time
 import numpy as np
 import pytest
 
-from feed_axis_sim.nodes.common import STALE_S
+from feed_axis_sim.sim.runtime import STALE_S
 
 pytestmark = pytest.mark.ros
 
@@ -50,7 +50,7 @@ def _kill_during_a_realtime_run(config, tmp_path, node):
     from rclpy.qos import qos_profile_sensor_data
     from rosgraph_msgs.msg import Clock
 
-    from feed_axis_sim.nodes.common import status_qos
+    from feed_axis_sim.nodes.qos import status_qos
     proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(config), "--mode", "realtime",
                              "--duration", "30", "--record", str(tmp_path), "--name", "run"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -40,7 +40,7 @@ def test_replay_publishes_the_recorded_topics(servo_config_path, tmp_path):
     try:
         node = rclpy.create_node("replay_probe")
         got = []
-        from feed_axis_sim.nodes.common import stream_qos
+        from feed_axis_sim.nodes.qos import stream_qos
         node.create_subscription(AxisSetpoint, "/setpoint", got.append, stream_qos("lockstep"))
         player = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "replay", str(tmp_path / "r"),
                                    "--topics", "/setpoint", "--rate", "2.0", "--wait", "30"])

@@ -20,7 +20,7 @@ import time
 
 import pytest
 
-from feed_axis_sim.nodes.common import STALE_S
+from feed_axis_sim.sim.runtime import STALE_S
 
 pytestmark = pytest.mark.ros
 
@@ -36,7 +36,7 @@ def test_a_stalled_producer_is_detected_and_its_consumer_goes_safe(servo_config_
     from feed_axis_msgs.msg import RunStatus
     from rosgraph_msgs.msg import Clock
 
-    from feed_axis_sim.nodes.common import status_qos
+    from feed_axis_sim.nodes.qos import status_qos
     proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
                              "--mode", "realtime", "--duration", "30"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from feed_axis_sim.nodes.common import LoopTimer
+from feed_axis_sim.sim.runtime import LoopTimer
 
 
 def _timer_over(periods):

@@ -1,0 +1,85 @@
+"""Pairing each state with the setpoint the schedule holds at its tick (controller, monitor)."""
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any, Callable
+
+from feed_axis_sim.control.guard import extrapolate
+from feed_axis_sim.sim.runtime.policy import STALE_S
+
+__all__ = ["SetpointJoin"]
+
+
+class SetpointJoin:
+    """Pairs each state with the setpoint the schedule holds at its tick.
+
+    Lockstep: state k goes with setpoint k // d_sp, waiting (in order) while that setpoint is
+    still on its way; the two topics are not ordered against each other. Realtime: the latest
+    setpoint, and ``handle_in_realtime`` says whether a state triggers ``handle`` at once (the
+    monitor) or a timer of the node uses :attr:`latest_setpoint` / :attr:`latest_state` (the
+    controller).
+    """
+
+    def __init__(self, d_sp: int, lockstep: bool, handle: Callable[[Any, Any], None],
+                 handle_in_realtime: bool, setpoint_period: float,
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.clock = clock
+        self.d_sp, self.lockstep, self.handle = d_sp, lockstep, handle
+        self.handle_in_realtime = handle_in_realtime
+        self.setpoints: dict[int, Any] = {}
+        self.pending: deque = deque()
+        self.latest_setpoint: Any = None
+        self.latest_state: Any = None
+        self.n_done = 0
+        self.setpoint_arrival = clock()
+        self.grace = 1.5 * setpoint_period     # an on-time sample may come up to a period late
+
+    def add_setpoint(self, sp: Any) -> None:
+        if self.lockstep:
+            # a duplicated seq keeps the first sample; one older than the tick being paired
+            # is done with: neither may change a paired value or stay in memory
+            if sp.seq in self.setpoints or sp.seq < self._last_j:
+                self.duplicates += 1
+                return
+        self.latest_setpoint = sp
+        self.setpoint_arrival = self.clock()
+        if self.lockstep:
+            self.setpoints[sp.seq] = sp
+            self._drain()
+
+    duplicates = 0
+    _last_j = 0         # the setpoint tick of the last paired state
+
+    def add_state(self, st: Any) -> None:
+        self.latest_state = st
+        if self.lockstep:
+            self.pending.append(st)
+            self._drain()
+        elif self.handle_in_realtime and self.latest_setpoint is not None:
+            self.handle(self.current_setpoint(self.clock()), st)
+            self.n_done += 1
+
+    def current_setpoint(self, now: float) -> Any:
+        """Realtime: the latest setpoint, continued over the periods the stream has missed
+        beyond ``grace`` (a late generator is not a following error), and stopped where the
+        stream went stale (STALE_S). A setpoint without velocity (a pulse train) holds."""
+        sp = self.latest_setpoint
+        age = now - self.setpoint_arrival
+        if age <= self.grace or not hasattr(sp, "velocity"):
+            return sp
+        return extrapolate(sp, min(age, STALE_S) - self.grace, stop=age > STALE_S)
+
+    def _drain(self) -> None:
+        while self.pending:
+            st = self.pending[0]
+            j = st.seq // self.d_sp
+            sp = self.setpoints.get(j)
+            if sp is None:
+                return          # the setpoint of this tick is still on its way
+            self.pending.popleft()
+            for old in range(self._last_j, j):   # held setpoints before j are done with
+                self.setpoints.pop(old, None)
+            self._last_j = j
+            self.handle(sp, st)
+            self.n_done += 1
