@@ -121,12 +121,11 @@ def bench_realtime(smoke: bool) -> None:
                  note=f"  [mean {lp['period_mean_s'] * 1e3:.3f} ms, max {lp['period_max_s'] * 1e3:.3f} ms, "
                  f"overruns {lp['overruns']} of {lp['cycles']}, cpu {r.get('cpu_share', 0):.2f}, "
                  f"{r.get('scheduling', '?')}; {duration:g} s at 1 kHz; target p99 within 0.2 ms of the period]")
-        # the loop's transport delay: periods the plant integrated with the command of state k - d
-        delay = np.asarray((s.get("loop") or {}).get("command_delay") or [0], float)
-        frac = delay / max(delay.sum(), 1.0)
-        line(f"realtime{tag}_commands_on_time", 100.0 * frac[0], "%", 100.0,
-             note="  [command k applied over period k, as in lockstep; by delay d = 0, 1, 2, ..., >= 7: "
-             + " / ".join(f"{100 * f:.1f}" for f in frac) + " %]")
+        lp = s.get("loop") or {}
+        n_slots = max(1, lp.get("slots_hit", 0) + lp.get("slots_missed", 0))
+        line(f"realtime{tag}_commands_in_slot", 100.0 * lp.get("slots_hit", 0) / n_slots, "%", 100.0,
+             note=f"  [d = {lp.get('command_delay_ticks')}; missed {lp.get('slots_missed')}, longest run "
+             f"{lp.get('longest_miss_run')}, watchdog trips {lp.get('watchdog_faults')}; target >= 99 %]")
 
 
 def bench_recording(smoke: bool) -> None:

@@ -18,7 +18,7 @@ from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
                                   parse_value, set_by_name)
 
-__all__ = ["main"]
+__all__ = ["main", "delay_margin_warning"]
 
 
 def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
@@ -100,11 +100,11 @@ def _print_summary(s: dict[str, Any]) -> None:
         print(f"  loop period            mean {lp['period_mean_s'] * 1e3:.3f} ms, p99 "
               f"{lp['period_p99_s'] * 1e3:.3f} ms, max {lp['period_max_s'] * 1e3:.3f} ms, "
               f"overruns {lp['overruns']}")
-        delay = lp.get("command_delay")
-        if delay and sum(delay):
-            pct = [100.0 * n / sum(delay) for n in delay]
-            print(f"  command delay          {pct[0]:.1f} % on time, {pct[1]:.1f} % one period late, "
-                  f"{sum(pct[2:]):.1f} % two or more (the plant's count)")
+        n_slots = lp.get("slots_hit", 0) + lp.get("slots_missed", 0)
+        if n_slots:
+            print(f"  command slots          d = {lp['command_delay_ticks']}: {100.0 * lp['slots_hit'] / n_slots:.2f} % "
+                  f"hit, {lp['slots_missed']} missed (longest run {lp['longest_miss_run']}), "
+                  f"{lp['watchdog_faults']} watchdog trips")
     if s.get("bag"):
         print(f"  bag                    {s['bag']}")
 
@@ -159,20 +159,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_delay_margin(cfg) -> None:
-    """Realtime: warn when the servo axis's velocity loop is unstable with a command applied
-    one period late, as a realtime suite's round trip across processes often is
-    (docs/ros_cell.md)."""
+def delay_margin_warning(cfg: RunConfig, remedy: str) -> str | None:
+    """Realtime: the warning when the servo axis's velocity loop is unstable with a command
+    applied one period late, as a realtime suite's round trip across processes often is
+    (docs/ros_cell.md); ``remedy`` says how to set gains with a margin. None: no warning."""
     if cfg.machine != "servo_axis":
-        return
+        return None
     from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
     from feed_axis_sim.sim.machines import build_machine
     rho = loop_spectral_radius(build_machine(cfg), 1)
-    if rho >= 1.0:
-        g = cfg.sections["controller"]
-        print(f"feed-axis-sim: warning: controller.k_p {g['k_p']:g}, k_i {g['k_i']:g}: the velocity loop is "
-              f"unstable with a command one period late (spectral radius {rho:.3f}), as many are in realtime: "
-              "expect hunting; gains with a margin: --set controller.k_p=1.5 --set controller.k_i=100 (docs/ros_cell.md)", file=sys.stderr)
+    if rho < 1.0:
+        return None
+    g = cfg.sections["controller"]
+    return (f"controller.k_p {g['k_p']:g}, k_i {g['k_i']:g}: the velocity loop is unstable with a command "
+            f"one period late (spectral radius {rho:.3f}), as many are in realtime: expect hunting; "
+            f"gains with a margin: {remedy} (docs/ros_cell.md)")
+
+
+def _warn_delay_margin(cfg: RunConfig) -> None:
+    warning = delay_margin_warning(cfg, "--set controller.k_p=1.5 --set controller.k_i=100")
+    if warning:
+        print(f"feed-axis-sim: warning: {warning}", file=sys.stderr)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:

@@ -331,6 +331,12 @@ class RatesParams:
     clock_hz: int = spec(100, unit="Hz", positive=True,
                          doc="/clock publication in lockstep (simulated time for use_sim_time nodes)")
     plant_substeps: int = spec(10, positive=True, max=10000, doc="plant steps per control period")
+    command_delay_ticks: int = spec(0, min=0, max=100, unit="periods",
+                                    doc="the drive's transport delay d: the command computed from state k "
+                                        "acts over period k + d (a fieldbus's fixed cycle offset)")
+    command_watchdog_ticks: int = spec(100, positive=True, max=100000, unit="periods",
+                                       doc="realtime: consecutive missed command slots after which the drive "
+                                           "goes to its safe state, zero volts (a fieldbus sync watchdog)")
 
     def __post_init__(self) -> None:
         for name in ("control_hz", "setpoint_hz", "monitor_hz", "clock_hz", "joint_states_hz"):

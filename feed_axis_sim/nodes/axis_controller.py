@@ -10,7 +10,6 @@ watchdog timer goes to the safe state when the states stop.
 from __future__ import annotations
 
 import dataclasses
-import time
 
 from feed_axis_msgs.msg import DriveCommand, PlantState
 from rclpy.duration import Duration

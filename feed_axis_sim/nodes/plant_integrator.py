@@ -1,15 +1,18 @@
 """plant_integrator: integrates the machine's plant between commands; owns /clock in lockstep.
 
-Lockstep: publishes state k, waits for command k, integrates one control period with the
-command held (at the finer plant step), publishes state k+1 and /clock. Realtime: a
-wall-clock timer at the control rate integrates with the latest command, which is command k
-(the controller answers state k at once) unless the round trip took longer than the period:
-those periods count as late commands, the loop's transport delay in periods.
+Period k is integrated with the command of its slot, command k - d (d =
+``rates.command_delay_ticks``, :class:`~feed_axis_sim.sim.runtime.slot.CommandSlots`), held at
+the finer plant step. Lockstep: publishes state k, waits until command k - d is here,
+integrates, publishes state k+1 and /clock. Realtime: a wall-clock timer at the control rate
+integrates the periods that are due, each with its slot's command if it arrived in time,
+else the last one held (a missed slot, counted); ``rates.command_watchdog_ticks`` misses in a
+row put the drive in its safe state (zero volts) until commands arrive in their slots again.
 """
 from __future__ import annotations
 
 import array
 import json
+import math
 import os
 import time
 
@@ -25,6 +28,7 @@ from feed_axis_sim.nodes.common import SuiteNode, run_node
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
+from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StatusSample
 
@@ -47,16 +51,16 @@ class PlantIntegrator(SuiteNode):
         self.u = np.zeros(self.stage.n_inputs)
         self.k = 0
         self.d_clock = self.rates.divider(self.rates.clock_hz)
-        self.latest_cmd: CommandSample | None = None
         self.check = InputCheck(self.machine)
-        # lockstep: command k is the only one we wait for; realtime: increasing, resync when silent
-        self.seq_cmd = None if self.mode == "lockstep" else SequenceCheck(resync_s=STALE_S, repeat=True)
+        lockstep = self.mode == "lockstep"
+        self.slots = CommandSlots(self.rates.command_delay_ticks, self.stage.n_inputs,
+                                  math.inf if lockstep else self.rates.command_watchdog_ticks)
+        # lockstep: the commands come in order, each once; realtime: increasing, resync when silent
+        self.seq_cmd = None if lockstep else SequenceCheck(resync_s=STALE_S, repeat=True)
+        self.next_cmd = 0           # lockstep: the seq of the next command
+        self.late_commands = 0      # realtime: arrived after their slot (dropped)
         self.loop = LoopTimer(self.rates.control_period, self.loop_time)
         self.caught_up = 0          # realtime: periods integrated late, in a catch-up
-        # realtime: periods integrated with the command of state k - d, counted by delay d
-        self.command_delay = np.zeros(8, dtype=np.int64)
-        self.cmd_arrival = 0.0
-        self.cmd_stale = False
         self.wall_start = 0.0
         self.started_at = 0.0
         self.started = False
@@ -96,7 +100,9 @@ class PlantIntegrator(SuiteNode):
         self.started_at = time.time()
         self.publish_status(StatusSample.RUNNING)      # realtime: with t_start, the suite's tick 0
         self.publish_state()
-        if self.mode == "realtime":
+        if self.mode == "lockstep":
+            self.step_lockstep()                         # d > 0: the first d slots need no command
+        else:
             self.loop_timer = self.create_timer(self.rates.control_period, self.on_tick)
 
     def publish_state(self) -> None:
@@ -123,7 +129,20 @@ class PlantIntegrator(SuiteNode):
         js.header.frame_id = self.cfg.ros.frame_id
         self.pub_joints.publish(js)
 
-    def advance(self, cmd: CommandSample) -> bool:
+    def advance(self) -> bool:
+        """Integrate period k with its slot's command (realtime: reports a watchdog trip)."""
+        cmd, event = self.slots.take(self.k)
+        if event.kind == "fault":
+            period_ms = 1e3 * self.rates.control_period
+            text = (f"no command for {event.misses_in_a_row * period_ms:.0f} ms ({event.misses_in_a_row} "
+                    f"slots missed in a row, last seq {event.last_seq}): axis_controller stale, "
+                    "armature voltage set to zero")
+            self.get_logger().error(text)
+            self.faults.append(text)
+            # RUNNING, not FAULT: the run goes on in the safe state, and recovers when commands return
+            self.publish_status(StatusSample.RUNNING, text)
+        elif event.kind == "resumed":
+            self.publish_status(StatusSample.RUNNING, "commands resumed")
         try:
             self.x = self.stage.advance(self.x, cmd)
         except DivergenceError as err:
@@ -142,25 +161,29 @@ class PlantIntegrator(SuiteNode):
             self.reject("command", reason)
             return
         if self.mode == "realtime":
-            self.latest_cmd = cmd
-            self.cmd_arrival = self.loop_time()
-            if self.cmd_stale:
-                self.cmd_stale = False
-                self.publish_status(StatusSample.RUNNING, "commands resumed")
+            if not self.slots.put(cmd):
+                self.late_commands += 1         # its slot has passed: never applied late
             return
         if self.finished:
             return
-        if cmd.seq != self.k:
-            # a duplicate or a foreign writer's sample: dropped; if command k never comes, the
+        if cmd.seq != self.next_cmd:
+            # a duplicate or a foreign writer's sample: dropped; if the command never comes, the
             # launcher's stall detection stops the run naming the controller
-            self.reject("command", f"out of sequence: seq {cmd.seq}, expected {self.k}")
+            self.reject("command", f"out of sequence: seq {cmd.seq}, expected {self.next_cmd}")
             return
-        if not self.advance(cmd):
-            return
-        if self.k < self.n_ticks:
-            self.publish_state()
-        else:
-            self.done(0)
+        self.next_cmd += 1
+        self.slots.put(cmd)
+        self.step_lockstep()
+
+    def step_lockstep(self) -> None:
+        """Integrate every period whose slot's command is here (d > 0: several in a row)."""
+        while not self.finished and self.slots.ready(self.k):
+            if not self.advance():
+                return
+            if self.k < self.n_ticks:
+                self.publish_state()
+            else:
+                self.done(0)
 
     def on_tick(self) -> None:
         """Realtime: simulated time follows the wall clock. A late timer does not stretch
@@ -169,24 +192,9 @@ class PlantIntegrator(SuiteNode):
         self.loop.tick()
         now = self.loop_time()
         due = min(self.n_ticks, int((now - self.t_start) / self.rates.control_period))
-        if self.latest_cmd is not None and not self.cmd_stale and now - self.cmd_arrival > STALE_S:
-            # the controller went silent: the drive's safe state is zero voltage (the axis
-            # coasts to a stop against friction), reported at once
-            self.cmd_stale = True
-            text = (f"no command for {(now - self.cmd_arrival) * 1e3:.0f} ms (last seq {self.latest_cmd.seq}): "
-                    "axis_controller stale, armature voltage set to zero")
-            self.get_logger().error(text)
-            self.faults.append(text)
-            # RUNNING, not FAULT: the run goes on in the safe state, and recovers when commands return
-            self.publish_status(StatusSample.RUNNING, text)
         steps = 0
         while self.k < due:
-            cmd = self.latest_cmd
-            if cmd is None or self.cmd_stale:
-                cmd = CommandSample(0, self.k, (), tuple(0.0 for _ in range(self.stage.n_inputs)), False)
-            else:
-                self.command_delay[min(max(self.k - cmd.seq, 0), len(self.command_delay) - 1)] += 1
-            if not self.advance(cmd):
+            if not self.advance():
                 return
             steps += 1
         self.caught_up += max(0, steps - 1)
@@ -198,17 +206,17 @@ class PlantIntegrator(SuiteNode):
             self.done(0)
 
     def loop_report(self) -> dict:
-        """The loop's periods, the periods caught up late, and how many periods each delay d
-        of the applied command had (command_delay[d], the last bin d >= 7): 0 is lockstep's
-        timing."""
-        return {**self.loop.stats(), "caught_up_periods": self.caught_up,
-                "command_delay": self.command_delay.tolist()}
+        """The loop's periods, the periods caught up late, and the command slots: hit, missed
+        (the last command held), the longest run of misses, watchdog trips, commands that
+        arrived after their slot."""
+        return {**self.loop.stats(), "caught_up_periods": self.caught_up, **self.slots.report(),
+                "command_delay_ticks": self.slots.delay, "late_commands": self.late_commands}
 
     def diagnostic_values(self) -> dict:
         vals = super().diagnostic_values()
         if self.mode == "realtime":
-            vals.update(caught_up_periods=self.caught_up,
-                        command_delay=" ".join(str(n) for n in self.command_delay.tolist()))
+            vals.update(caught_up_periods=self.caught_up, late_commands=self.late_commands,
+                        **self.slots.report())
         return vals
 
     def sim_time(self) -> float:

@@ -14,7 +14,6 @@ configured cycle, the same as the batch run's.
 """
 from __future__ import annotations
 
-import time
 
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration

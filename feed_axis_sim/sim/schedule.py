@@ -8,7 +8,8 @@ at control tick k, with t_k = k / base_tick_hz,
 2. the plant emits state k (before command k is applied),
 3. the controller computes command k from (latest setpoint, state k),
 4. the monitor, when d_mon divides k, computes deviation from (latest setpoint, state k),
-5. the plant integrates over [t_k, t_k+1) with command k held.
+5. the plant integrates over [t_k, t_k+1) with the command of slot k held: command k - d,
+   d = ``rates.command_delay_ticks`` (zero volts before the first; :mod:`.runtime.slot`).
 
 N = round(duration * control_hz) ticks: every stream holds duration x its rate samples.
 """
@@ -22,6 +23,7 @@ import numpy as np
 
 from feed_axis_sim.sim.machines import Machine
 from feed_axis_sim.sim.records import StateSample
+from feed_axis_sim.sim.runtime.slot import CommandSlots
 
 __all__ = ["BatchResult", "run_batch", "tick_count"]
 
@@ -65,6 +67,7 @@ def run_batch(machine: Machine, sink: Sink | None = None, keep: bool = True,
 
     x = plant.initial_state()
     u = np.zeros(plant.n_inputs)
+    slots = CommandSlots(rates.command_delay_ticks, plant.n_inputs)
     sp = None
     t0 = time.perf_counter()
     for k in range(N):
@@ -77,8 +80,10 @@ def run_batch(machine: Machine, sink: Sink | None = None, keep: bool = True,
         emit("command", cmd)
         if k % d_mon == 0:
             emit("tcp_deviation", mon.update(sp, st, k // d_mon))
-        x = plant.advance(x, cmd)
-        u = np.asarray(cmd.voltage, dtype=float)
+        slots.put(cmd)
+        applied, _ = slots.take(k)
+        x = plant.advance(x, applied)
+        u = np.asarray(applied.voltage, dtype=float)
         if progress is not None and k % 1000 == 0:
             progress(k, N)
     return BatchResult(machine.name, N, time.perf_counter() - t0, out)

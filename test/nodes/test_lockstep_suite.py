@@ -132,3 +132,27 @@ def test_launch_set_overrides_every_node_as_simulate_set_does(tmp_path, servo_co
     info = bag_run_info(tmp_path / "l")
     assert (info.param("controller.kv_per_min"), info.param("controller.k_p"), info.param("controller.k_i")) == \
         (1500, 1.5, 100)
+
+
+@pytest.mark.parametrize("d", [1, 2])
+def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_config_path):
+    """rates.command_delay_ticks d: the plant applies the command of state k over period k + d
+    in lockstep as in batch (d = 0 is the machines' own test above); the delayed run differs
+    from the undelayed one, and its first d periods carry no voltage."""
+    sets = ("--set", f"rates.command_delay_ticks={d}", "--set", "controller.k_p=1.5", "--set", "controller.k_i=100")
+    common = (str(servo_config_path), "--duration", "0.3", "--record", str(tmp_path))
+    _cli("launch", *common, "--name", "l", *sets)
+    _cli("simulate", *common, "--name", "b", *sets)
+    _cli("simulate", *common, "--name", "d0", *sets[2:])
+    same = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "l"),
+                           str(tmp_path / "b"), "--tolerance", "1e-9"], capture_output=True, text=True)
+    assert same.returncode == 0, same.stdout
+    other = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "b"),
+                            str(tmp_path / "d0"), "--tolerance", "1e-9"], capture_output=True, text=True)
+    assert other.returncode == 1, other.stdout
+    run = _read(str(tmp_path / "l"))
+    cmds, states = run.messages["command"], run.messages["state"]
+    assert len(cmds) == len(states) == 300
+    # state k + 1's electrical power is V i with the voltage applied over period k: zero in
+    # the first d periods (no command has reached its slot), command k - d's after
+    assert all(np.all(np.asarray(s.electrical_power) == 0.0) for s in states[1:d + 1])
