@@ -11,6 +11,7 @@ NODES = [
     "tcp_deviation_monitor",
     "recorder",
     "bag_player",
+    "suite_container",
 ]
 
 setup(

@@ -193,7 +193,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     prog = _Progress(not args.json)
     res = launch(cfg, args.config, record_dir=args.record, run_name=args.name,
                  namespace=args.namespace or "", use_sim_time=args.use_sim_time,
-                 overrides=_overrides(args),
+                 overrides=_overrides(args), container=args.container,
                  progress=lambda st: prog(st.get("sim_time_s", 0.0),
                                           st.get("total_ticks", 0) * cfg.rates.control_period,
                                           st.get("wall_time_s", 0.0)),
@@ -303,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--mode", choices=("lockstep", "realtime"), help="clock mode (default: the file's)")
     sp.add_argument("--namespace", help="ROS namespace of the machine's nodes and topics")
     sp.add_argument("--timeout", type=float, help="stop the run after this many wall seconds")
+    sp.add_argument("--container", action="store_true",
+                    help="every node composed in one process on one executor (suite_container)")
     sp.add_argument("--use-sim-time", action="store_true",
                     help="realtime on an external /clock (a cell simulator, a bag played with --clock)")
     sp.set_defaults(func=cmd_launch)

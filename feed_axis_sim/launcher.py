@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 import yaml
 
 from feed_axis_sim.bag.writer import check_record_dir
+from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, nodes_of_run
 from feed_axis_sim.params import RunConfig
 from feed_axis_sim.sim.machines import build_machine
 
@@ -41,11 +42,6 @@ DEATH_GRACE_S = 4.0
 #: and its reported exit code stands: its DDS teardown hangs (nodes.common.run_node)
 TEARDOWN_S = 5.0
 
-NODES = ("setpoint_generator", "axis_controller", "plant_integrator", "tcp_deviation_monitor")
-#: nodes off the lockstep critical path (plant <-> controller): they run at a lower CPU
-#: priority so that on a small machine the round trip gets the cores first; they only
-#: listen or run ahead, and reliable keep-all queues hold what they have not read yet
-OFF_CRITICAL_PATH = ("setpoint_generator", "tcp_deviation_monitor", "recorder")
 
 
 class LaunchError(RuntimeError):
@@ -118,10 +114,11 @@ def _stall_message(procs: dict[str, subprocess.Popen], status: dict, age: float)
 def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_name: str | None = None,
            namespace: str = "", progress: Callable[[dict], None] | None = None,
            timeout: float | None = None, use_sim_time: bool = False,
-           overrides: Sequence[tuple[str, Any]] = ()) -> LaunchResult:
+           overrides: Sequence[tuple[str, Any]] = (), container: bool = False) -> LaunchResult:
     """Start the suite's nodes on ``param_file``; ``overrides`` (dotted name, value) go to every
     node after the file (``-p name:=value``), as ``--set`` does for ``simulate``. ``cfg`` is
-    the configuration they make, validated by the caller."""
+    the configuration they make, validated by the caller. ``container``: every node composed
+    in one process (:mod:`feed_axis_sim.nodes.suite_container`) instead of a process each."""
     machine = build_machine(cfg)           # refuse a bad file before any process starts
     if record_dir:
         check_record_dir(record_dir)
@@ -129,7 +126,7 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     t_launch_wall = time.time()
     workdir = Path(tempfile.mkdtemp(prefix="feed_axis_sim_"))
     status_file = workdir / "status.json"
-    nodes = list(NODES) + (["recorder"] if record_dir else [])
+    nodes = list(nodes_of_run(bool(record_dir)))
     peers = 2 + (1 if record_dir else 0)           # state/setpoint subscribers: controller, monitor, recorder
     run_name = run_name or time.strftime(f"{cfg.machine}_%Y%m%d_%H%M%S")
     base = [
@@ -152,11 +149,13 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     env = ros_environment()
     procs: dict[str, subprocess.Popen] = {}
     logs: dict[str, Path] = {}
-    for n in nodes:
+    processes = {CONTAINER: ["-p", f"{CONTAINER}:record:={'true' if record_dir else 'false'}"]} if container else \
+        {n: [] for n in nodes}
+    for n, extra in processes.items():
         logs[n] = workdir / f"{n}.log"
         with open(logs[n], "w") as log:
             nice = 10 if cfg.clock_mode == "lockstep" and n in OFF_CRITICAL_PATH else 0
-            procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base],
+            procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base, *extra],
                                         stdout=log, stderr=subprocess.STDOUT, env=env,
                                         preexec_fn=lambda v=nice: _child_setup(v))
 
@@ -239,7 +238,7 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     wall = float(status.get("wall_time_s", total))
     startup = float(status.get("started_at", t_launch_wall)) - t_launch_wall
     reports = {}
-    for n in nodes:
+    for n in nodes + ([CONTAINER] if container else []):
         f = Path(f"{status_file}.{n}.json")
         if f.exists():
             try:

@@ -12,7 +12,7 @@ import os
 import signal
 import sys
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import feed_axis_msgs.msg as fam
 import rclpy
@@ -30,7 +30,7 @@ from feed_axis_sim.sim.machines import Machine, build_machine
 from feed_axis_sim.sim.records import StatusSample
 from feed_axis_sim.sim.runtime import FUTURE_S
 
-__all__ = ["SuiteNode", "run_node", "REALTIME_CRITICAL"]
+__all__ = ["SuiteNode", "run_node", "run_nodes", "REALTIME_CRITICAL"]
 
 #: the nodes on the realtime critical path (ros.realtime_priority applies to them)
 REALTIME_CRITICAL = ("plant_integrator", "axis_controller", "setpoint_generator")
@@ -39,8 +39,8 @@ class SuiteNode(SuiteParameters, Node):
     """Base of the suite's nodes: loads and validates the machine's parameters on start-up."""
 
     def __init__(self, name: str) -> None:
-        super().__init__(name, automatically_declare_parameters_from_overrides=True,
-                         allow_undeclared_parameters=True)
+        # the overrides arrive declared; read_parameters declares them again with descriptors
+        super().__init__(name, automatically_declare_parameters_from_overrides=True)
         flat, self.suite = self.read_parameters()
         self.peers = int(self.suite["peers"])
         self.status_file = str(self.suite["status_file"])
@@ -271,11 +271,19 @@ NODE_TEARDOWN_S = 10.0
 
 
 def run_node(factory: Callable[[], SuiteNode], args: list[str] | None = None) -> int:
-    """main() of every node: init, spin with the EventsExecutor until the node finishes.
+    """main() of every node: :func:`run_nodes` with this one node."""
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = None,
+              report: Callable[[int], None] | None = None) -> int:
+    """Init, create the nodes, spin them on one EventsExecutor until every suite node has
+    finished; the exit code is the first non-zero one of theirs (2 for a refused parameter).
 
     SIGINT and SIGTERM end the spin loop between callbacks (rclpy's own handler would
-    invalidate the context under a running callback), then the node closes its outputs (the
-    recorder its bag) and is destroyed.
+    invalidate the context under a running callback), then the nodes close their outputs
+    (the recorder its bag) and are destroyed: an interrupted node ends with 0. ``report``
+    gets the exit code before the DDS teardown.
     """
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -283,36 +291,42 @@ def run_node(factory: Callable[[], SuiteNode], args: list[str] | None = None) ->
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")     # DDS stays on loopback
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     code = 0
-    node = None
+    nodes: list[Node] = []
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
+        suite = [n for n in nodes if isinstance(n, SuiteNode)]
         try:
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
         except ImportError:  # older rclpy
             from rclpy.executors import SingleThreadedExecutor
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished and not stop:
+        for n in nodes:
+            executor.add_node(n)
+        while rclpy.ok() and not stop and not all(n.finished for n in suite):
             executor.spin_once(timeout_sec=0.05)
-        code = node.exit_code
+            if any(n.finished and n.exit_code for n in suite):
+                break           # composed: one node's failure ends the process, as a process's would
+        code = next((n.exit_code for n in suite if n.exit_code), 0)
     except ParameterError as err:
         print(f"[{sys.argv[0].rsplit('/', 1)[-1]}] error: {err}", file=sys.stderr)
         code = 2
-    except ExternalShutdownException:
+    except (ExternalShutdownException, KeyboardInterrupt):
         code = 0
     finally:
-        if node is not None:
-            node.close_outputs()
+        for n in nodes:
+            if isinstance(n, SuiteNode):
+                n.close_outputs()
+        if report is not None:
+            report(code)
         # Fast DDS can busy-spin for minutes deleting the participant while a discovery
-        # callback is in flight (eProsima/Fast-DDS#6513; seen here in the recorder after a
-        # realtime run with a foreign writer on its topics), in C, where no Python signal
-        # handler runs: SIGTERM did not end it. The work is done by now (report written, bag
-        # closed): faulthandler's C thread dumps the stacks and exits (1). The launcher
-        # does not wait that long (launcher.TEARDOWN_S).
+        # callback is in flight (eProsima/Fast-DDS#6513), in C, where no Python signal handler
+        # runs. The work is done by now (report written, bag closed): faulthandler's C thread
+        # dumps the stacks and exits (1). The launcher does not wait that long (launcher.TEARDOWN_S).
         faulthandler.dump_traceback_later(NODE_TEARDOWN_S, exit=True)
-        if node is not None:
-            node.destroy_node()
+        for n in nodes:
+            n.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
         faulthandler.cancel_dump_traceback_later()

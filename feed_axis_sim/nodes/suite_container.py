@@ -1,0 +1,67 @@
+"""suite_container: every node of a machine composed in one process, on one executor.
+
+The composed deployment of the same node classes (as a ROS 2 component container holds
+components): one process instead of five saves the per-process middleware and interpreter
+cost, and the messages between the nodes stay inside the process's DDS participant. The nodes
+are unchanged and separate; they read the same parameter file (``/**``) and talk over the
+same topics::
+
+    ros2 run feed_axis_sim suite_container --ros-args --params-file config/servo_axis.yaml \\
+        -p clock_mode:=realtime -p record:=true -p record_dir:=bags
+
+``record`` (bool, default false) adds the recorder. The process ends when the run is done;
+its exit code is the first failing node's, as a node's own process would give.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import time
+from typing import Callable, Iterator
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from feed_axis_sim.graph import CONTAINER, NODE_CLASSES, nodes_of_run
+from feed_axis_sim.nodes.common import run_nodes
+
+
+class SuiteContainer(Node):
+    """The container's own node: its ``record`` parameter, and its report to the launcher."""
+
+    def __init__(self) -> None:
+        super().__init__(CONTAINER)
+        self.record = bool(self.declare_parameter(
+            "record", False, ParameterDescriptor(description="compose the recorder too (bags under record_dir)",
+                                                 read_only=True)).value)
+        self.status_file = str(self.declare_parameter(
+            "status_file", "", ParameterDescriptor(description="the launcher's status file prefix",
+                                                   read_only=True)).value)
+
+    def write_report(self, code: int) -> None:
+        """<status_file>.suite_container.json: the process's exit code and CPU time."""
+        if self.status_file:
+            with open(f"{self.status_file}.{CONTAINER}.json", "w") as f:
+                json.dump({"exit_code": code, "cpu_s": time.process_time()}, f)
+
+
+def _factory(name: str) -> Callable[[], Node]:
+    module = importlib.import_module(f"feed_axis_sim.nodes.{name}")
+    return getattr(module, NODE_CLASSES[name])
+
+
+def main(args=None) -> int:
+    made: list[SuiteContainer] = []
+
+    def factories() -> Iterator[Callable[[], Node]]:
+        # advanced by run_nodes after rclpy.init: the container's `record` decides the rest
+        made.append(SuiteContainer())
+        yield lambda: made[0]
+        for name in nodes_of_run(made[0].record):
+            yield _factory(name)
+
+    return run_nodes(factories(), args, report=lambda code: made[0].write_report(code) if made else None)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
