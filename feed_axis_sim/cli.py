@@ -135,6 +135,16 @@ def _bag_metrics(bag: str) -> dict:
     return out
 
 
+def _node_metrics(reports: dict[str, dict]) -> dict:
+    """The summary's metrics of a run that was not recorded: what the nodes kept (the
+    monitor's peaks, the controller's drive counts, the plant's energy), same keys as
+    :func:`_bag_metrics`."""
+    out: dict = {"source": "nodes"}
+    for r in reports.values():
+        out.update(r.get("metrics", {}))
+    return out
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from feed_axis_sim.analysis.metrics import run_metrics
     from feed_axis_sim.sim.batch import simulate
@@ -199,7 +209,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                                           st.get("wall_time_s", 0.0)),
                  timeout=args.timeout)
     prog.close()
-    metrics = _bag_metrics(res.bag) if res.bag else {}
+    metrics = _bag_metrics(res.bag) if res.bag else _node_metrics(res.nodes)
     s = _summary(cfg.machine, res.mode, res.sim_time_s, res.wall_time_s, res.startup_s,
                  cfg.rates.control_hz, res.bag, metrics)
     s["loop"] = res.loop

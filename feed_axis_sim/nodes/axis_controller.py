@@ -55,6 +55,7 @@ class AxisController(SuiteNode):
             self.enable_runtime_parameters("limits", LimitsParams, self.stage.set_limits)
         self.alarm = ""
         self.in_alarm = False
+        self.saturated_ticks = self.alarm_ticks = 0     # commands saturated, in alarm (the summary's)
         self.announce_ready_when([(self.pub_cmd, 1 + self.recording)], subs)
         if self.mode == "realtime":
             self.create_timer(WATCHDOG_S, self.on_watchdog)
@@ -82,7 +83,13 @@ class AxisController(SuiteNode):
             self.respond(st, now)
 
     def command(self, sp, st: StateSample) -> None:
-        self.pub_cmd.publish(record_to_msg(self.stage.update(sp, st), DriveCommand))
+        cmd = self.stage.update(sp, st)
+        self.count(cmd)
+        self.pub_cmd.publish(record_to_msg(cmd, DriveCommand))
+
+    def count(self, cmd) -> None:
+        self.saturated_ticks += cmd.saturated
+        self.alarm_ticks += cmd.drive_state > 0
 
     def respond(self, st: StateSample, now: float) -> None:
         """Realtime: command k for state k, from the latest setpoint. Missed setpoints are
@@ -92,6 +99,7 @@ class AxisController(SuiteNode):
         if self.join.latest_setpoint is None:
             return
         self.last_cmd = self.stage.update(self.join.current_setpoint(now), st)
+        self.count(self.last_cmd)
         self.pub_cmd.publish(record_to_msg(self.last_cmd, DriveCommand))
         if (self.last_cmd.drive_state > 0) != self.in_alarm:
             # a drive-state change on run_status, for the cell (MoveAxes, RESET)
@@ -162,6 +170,11 @@ class AxisController(SuiteNode):
             if event.startswith("setpoint"):
                 self.warn_once(event, f"{event} ({n} times)")
         return vals
+
+    def node_report(self) -> dict:
+        out = super().node_report()
+        out["metrics"] = {"saturated_ticks": self.saturated_ticks, "alarm_ticks": self.alarm_ticks}
+        return out
 
     def work_complete(self) -> bool:
         return self.join.n_done >= self.n_ticks

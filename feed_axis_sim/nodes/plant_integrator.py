@@ -219,6 +219,11 @@ class PlantIntegrator(SuiteNode):
                         **self.slots.report())
         return vals
 
+    def node_report(self) -> dict:
+        out = super().node_report()
+        out["metrics"] = {"energy_motoring_J": float(self.stage.energy.sum())}
+        return out
+
     def sim_time(self) -> float:
         return self.k * self.rates.control_period
 

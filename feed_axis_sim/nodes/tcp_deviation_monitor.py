@@ -14,6 +14,7 @@ from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.monitor.deviation import MonitorParams
+from feed_axis_sim.monitor.run_peaks import FollowingErrorPeak
 from feed_axis_sim.sim.records import StateSample
 
 
@@ -35,6 +36,7 @@ class TcpDeviationMonitor(SuiteNode):
         self.seq_setpoint = None if lockstep else SequenceCheck(resync_s=STALE_S)   # lockstep: the join
         self.breaches = 0
         self.last = None
+        self.fe_peak = FollowingErrorPeak()
         self.loop = LoopTimer(1.0 / self.rates.monitor_hz, self.loop_time)     # realtime: per state handled
         self.follow_run_status()
         self.enable_runtime_parameters("monitor", MonitorParams, self.stage.set_params)
@@ -61,6 +63,7 @@ class TcpDeviationMonitor(SuiteNode):
         if self.mode == "realtime":
             self.loop.tick()
         dev = self.stage.update(sp, st, st.seq // self.d_mon)
+        self.fe_peak.feed(sp, st)
         self.pub.publish(record_to_msg(dev, TcpDeviation))
         self.last = dev
         if dev.breach:
@@ -76,6 +79,13 @@ class TcpDeviationMonitor(SuiteNode):
             vals.update({f"peak_{a}_um": f"{p * 1e6:.3f}" for a, p in zip("xyz", self.last.peak)})
             vals["tolerance_um"] = f"{self.last.tolerance * 1e6:.3f}"
         return vals
+
+    def node_report(self) -> dict:
+        """Adds the run's peaks (what the summary shows when nothing was recorded)."""
+        out = super().node_report()
+        out["metrics"] = {"following_error_peak_m": self.fe_peak.result(), "tolerance_breaches": self.breaches,
+                          "tcp_deviation_peak_m": list(self.last.peak) if self.last is not None else []}
+        return out
 
     def work_complete(self) -> bool:
         return self.join.n_done >= -(-self.n_ticks // self.d_mon)
