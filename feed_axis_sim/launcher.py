@@ -127,13 +127,11 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     workdir = Path(tempfile.mkdtemp(prefix="feed_axis_sim_"))
     status_file = workdir / "status.json"
     nodes = list(nodes_of_run(bool(record_dir)))
-    peers = 2 + (1 if record_dir else 0)           # state/setpoint subscribers: controller, monitor, recorder
     run_name = run_name or time.strftime(f"{cfg.machine}_%Y%m%d_%H%M%S")
     base = [
         "--ros-args", "--params-file", str(param_file),
         "-p", f"clock_mode:={cfg.clock_mode}", "-p", f"duration:={machine.duration!r}",
-        "-p", f"peers:={peers}", "-p", f"status_file:={status_file}",
-        "-p", f"wait_for:={','.join(n for n in nodes if n != 'plant_integrator')}",
+        "-p", f"status_file:={status_file}", "-p", f"record:={'true' if record_dir else 'false'}",
     ]
     for name, value in overrides:
         # the YAML flow form of the value, as the parameter file would hold it
@@ -149,13 +147,11 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     env = ros_environment()
     procs: dict[str, subprocess.Popen] = {}
     logs: dict[str, Path] = {}
-    processes = {CONTAINER: ["-p", f"{CONTAINER}:record:={'true' if record_dir else 'false'}"]} if container else \
-        {n: [] for n in nodes}
-    for n, extra in processes.items():
+    for n in ([CONTAINER] if container else nodes):
         logs[n] = workdir / f"{n}.log"
         with open(logs[n], "w") as log:
             nice = 10 if cfg.clock_mode == "lockstep" and n in OFF_CRITICAL_PATH else 0
-            procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base, *extra],
+            procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base],
                                         stdout=log, stderr=subprocess.STDOUT, env=env,
                                         preexec_fn=lambda v=nice: _child_setup(v))
 

@@ -56,7 +56,8 @@ class AxisController(SuiteNode):
         self.alarm = ""
         self.in_alarm = False
         self.saturated_ticks = self.alarm_ticks = 0     # commands saturated, in alarm (the summary's)
-        self.announce_ready_when([(self.pub_cmd, 1 + self.recording)], subs)
+        self.announce_ready_when([(self.pub_cmd, "command")], subs)
+        self.watch_lockstep_progress("state from plant_integrator")
         if self.mode == "realtime":
             self.create_timer(WATCHDOG_S, self.on_watchdog)
 
@@ -77,6 +78,7 @@ class AxisController(SuiteNode):
             self.reject("state", reason)
             return
         self.state_arrival = now
+        self.progressed()
         self.fresh("state")
         self.join.add_state(st)
         if self.mode == "realtime":

@@ -28,7 +28,9 @@ from feed_axis_sim.params import ParameterError, RunConfig, parse_run_config, un
 from feed_axis_sim.sim.inputs import SequenceCheck
 from feed_axis_sim.sim.machines import Machine, build_machine
 from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
 from feed_axis_sim.sim.runtime import FUTURE_S
+from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
 
 __all__ = ["SuiteNode", "run_node", "run_nodes", "REALTIME_CRITICAL"]
 
@@ -42,7 +44,6 @@ class SuiteNode(SuiteParameters, Node):
         # the overrides arrive declared; read_parameters declares them again with descriptors
         super().__init__(name, automatically_declare_parameters_from_overrides=True)
         flat, self.suite = self.read_parameters()
-        self.peers = int(self.suite["peers"])
         self.status_file = str(self.suite["status_file"])
         self.cfg: RunConfig = parse_run_config(unflatten(flat), "ros parameters")
         self.machine: Machine = build_machine(self.cfg)
@@ -138,35 +139,96 @@ class SuiteNode(SuiteParameters, Node):
             self._rejections: dict[str, int] = {}
         return self._rejections
 
-    @property
-    def recording(self) -> int:
-        """1 when a recorder listens (peers counts controller, monitor and recorder)."""
-        return max(0, self.peers - 2)
+    def recorder_present(self) -> bool:
+        """Is a recorder node in this machine's namespace (discovered on the graph)?"""
+        return (RECORDER, self.get_namespace()) in self.get_node_names_and_namespaces()
 
-    def announce_ready_when(self, pubs: list[tuple[Any, int]], subs: list[Any]) -> None:
-        """Start-up handshake: publish "ready" (STARTING) once every publisher sees its number
-        of subscribers and, in lockstep, every subscription sees a publisher. Both sides must
-        have matched: a reader drops samples of a writer it has not discovered yet."""
+    def expected_subscribers(self, topic: str) -> int:
+        """Subscribers a writer of ``topic`` waits for: the graph's consumers, and the recorder
+        when one is on the graph and records the topic."""
+        recorded = topic in self.cfg.recording.topics and (self.suite["record"] or self.recorder_present())
+        return len(CONSUMERS.get(topic, ())) + recorded
+
+    def announce_ready_when(self, pubs: list[tuple[Any, str]], subs: list[Any]) -> None:
+        """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
+        sees the subscribers the graph gives it and, in lockstep, every subscription sees a
+        publisher. Both sides must have matched: a reader drops samples of a writer it has
+        not discovered yet. Waiting longer than STARTUP_TIMEOUT_S stops the node (exit 1),
+        naming what it waits for."""
         self._ready_spec = (pubs, subs if self.mode == "lockstep" else [])
+        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
         self._ready_timer = self.create_timer(0.005, self._check_ready)
 
-    def _check_ready(self) -> None:
+    def unmatched(self) -> list[str]:
+        """What the start-up handshake still waits for."""
         pubs, subs = self._ready_spec
-        if (all(p.get_subscription_count() >= n for p, n in pubs)
-                and all(s.get_publisher_count() >= 1 for s in subs)):
-            self._ready_timer.cancel()
-            # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to
-            # the permanent generation: a full collection in a loop no longer traverses it.
-            gc.freeze()
-            # Also warms rclpy's logging: its first call looks the caller up with
-            # inspect.getmodule over every loaded module (~0.1 s with scipy and numba loaded),
-            # which must not happen inside a realtime loop.
-            self.get_logger().info(f"ready: {self.cfg.machine}, {self.mode}")
-            self.publish_status(StatusSample.STARTING, "ready")
-            self.on_ready()
+        out = [f"{n - p.get_subscription_count()} more subscriber(s) of '{topic}' "
+               f"({', '.join(CONSUMERS.get(topic, ())) or 'the recorder'})"
+               for p, topic in pubs if p.get_subscription_count() < (n := self.expected_subscribers(topic))]
+        return out + [f"a publisher of '{s.topic_name}' ({PRODUCERS.get(s.topic_name.rsplit('/', 1)[-1], '?')})"
+                      for s in subs if s.get_publisher_count() < 1]
+
+    def _check_ready(self) -> None:
+        missing = self.unmatched()
+        if missing:
+            if self._startup.expired():
+                self.give_up(f"not matched after {self._startup.timeout:g} s: waiting for " + "; ".join(missing))
+            return
+        self._ready_timer.cancel()
+        # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to
+        # the permanent generation: a full collection in a loop no longer traverses it.
+        gc.freeze()
+        # Also warms rclpy's logging: its first call looks the caller up with
+        # inspect.getmodule over every loaded module (~0.1 s with scipy and numba loaded),
+        # which must not happen inside a realtime loop.
+        self.get_logger().info(f"ready: {self.cfg.machine}, {self.mode}")
+        self.publish_status(StatusSample.STARTING, "ready")
+        self.on_ready()
 
     def on_ready(self) -> None:
-        """Called once this node's own topics are matched."""
+        """Called once this node's own topics are matched. The run starts with the plant's
+        RUNNING: a node that does not hear it within the start-up timeout stops."""
+        self._startup.feed()
+        self._start_timer = self.create_timer(1.0, self._check_started)
+
+    def _check_started(self) -> None:
+        if self._cpu0 is not None:
+            self._start_timer.cancel()
+        elif self._startup.expired():
+            self._start_timer.cancel()
+            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: "
+                         "no RUNNING from plant_integrator")
+
+    def give_up(self, text: str) -> None:
+        """A bounded wait ran out: say what for, stop with exit code 1."""
+        self.get_logger().error(text)
+        self.faults.append(text)
+        self.publish_status(StatusSample.FAULT, text)
+        self.finish(1)
+
+    def watch_lockstep_progress(self, what: str) -> None:
+        """Lockstep: once the run has started, stop (exit 1) when ``what`` (the input this
+        node waits for, with its producer) has not come for LOCKSTEP_STALL_S; call
+        :meth:`progressed` on every input that moves the run on."""
+        if self.mode != "lockstep":
+            return
+        self._progress = ProgressWatchdog(LOCKSTEP_STALL_S)
+        self._progress_what = what
+        self.create_timer(1.0, self._check_progress)
+
+    _progress: ProgressWatchdog | None = None
+
+    def progressed(self) -> None:
+        if self._progress is not None:
+            self._progress.feed()
+
+    def _check_progress(self) -> None:
+        if self.finished or self._cpu0 is None or self._run_end is not None:
+            if self._cpu0 is None and self._progress is not None:
+                self._progress.feed()       # not started yet: the start-up timeout watches
+            return
+        if self._progress.expired():
+            self.give_up(f"lockstep stalled: no {self._progress_what} for {self._progress.silent_for():.0f} s")
 
     def publish_status(self, state: int, message: str = "") -> None:
         self.pub_status.publish(record_to_msg(self.status(state, message=message), fam.RunStatus))

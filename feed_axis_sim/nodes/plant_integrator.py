@@ -23,6 +23,7 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.common import SuiteNode, run_node
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
@@ -31,6 +32,10 @@ from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StatusSample
+
+
+#: [s] between the last peer's ready and tick 0
+SETTLE_S = 0.2
 
 
 class PlantIntegrator(SuiteNode):
@@ -65,33 +70,60 @@ class PlantIntegrator(SuiteNode):
         self.started_at = 0.0
         self.started = False
         self._last_progress = 0.0
-        self.waiting = {n for n in str(self.suite["wait_for"]).split(",") if n}
+        self.ready_peers: set[str] = set()
         self.self_ready = False
-        self._clock_wait = None
+        self._settled_at: float | None = None
+        self._last_waiting: list[str] = []
         self.follow_run_status()
         # lockstep needs the controller on the command topic; realtime holds zero volts until
         # a command arrives
-        self.announce_ready_when([(self.pub_state, self.peers)], [self.sub_cmd])
+        self.announce_ready_when([(self.pub_state, "state")], [self.sub_cmd])
+        self.watch_lockstep_progress("command from axis_controller")
 
     def on_ready(self) -> None:
         self.self_ready = True
-        self.try_start()
+        self._startup.feed()
+        # on the steady clock: with use_sim_time ROS time stands still until the first /clock
+        self._peer_timer = self.create_timer(0.05, self.try_start, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def on_status(self, msg) -> None:
         if msg.state == StatusSample.STARTING and msg.message == "ready":
-            self.waiting.discard(msg.node)
+            self.ready_peers.add(msg.node)
             self.try_start()
 
+    def waiting_for(self) -> list[str]:
+        """The peers tick 0 waits for: ``wait_for`` if given, else the graph's nodes and any
+        recorder on the graph, until each has said ready; and the state's subscribers."""
+        explicit = [n for n in str(self.suite["wait_for"]).split(",") if n]
+        peers = explicit or [n for n in NODES if n != self.get_name()] + \
+            ([RECORDER] if self.suite["record"] or self.recorder_present() else [])
+        out = [n for n in peers if n not in self.ready_peers]
+        if not out and self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
+            out.append("the state's subscribers to match")
+        return out
+
     def try_start(self) -> None:
-        if self.started or not self.self_ready or self.waiting:
+        if self.started or not self.self_ready:
             return
-        if self.mode == "realtime" and not self.clock_running():
-            if self._clock_wait is None:       # on the steady clock: ROS time stands still until /clock
-                self._clock_wait = self.create_timer(0.05, self.try_start,
-                                                     clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        waiting = self.waiting_for()
+        if waiting:
+            self._settled_at = None
+            if self._startup.expired():
+                self._peer_timer.cancel()
+                self.give_up(f"the run did not start within {self._startup.timeout:g} s: waiting for "
+                             + ", ".join(waiting))
+            elif waiting != self._last_waiting:
+                self.get_logger().info(f"waiting for {', '.join(waiting)}")
+            self._last_waiting = waiting
             return
-        if self._clock_wait is not None:
-            self._clock_wait.cancel()
+        # every peer said ready: give a writer that matched its readers only now (a recorder
+        # discovered late) a moment for the reverse match before tick 0
+        now = time.monotonic()
+        if self._settled_at is None:
+            self._settled_at = now
+        if now - self._settled_at < SETTLE_S or (self.mode == "realtime" and not self.clock_running()):
+            return
+        self._peer_timer.cancel()
         self.started = True
         self.mark_run_start()
         self.wall_start = time.perf_counter()
@@ -172,6 +204,7 @@ class PlantIntegrator(SuiteNode):
             self.reject("command", f"out of sequence: seq {cmd.seq}, expected {self.next_cmd}")
             return
         self.next_cmd += 1
+        self.progressed()
         self.slots.put(cmd)
         self.step_lockstep()
 

@@ -49,7 +49,8 @@ class SetpointGenerator(SuiteNode):
         self.running = False
         self.follow_run_status()
         clock = self.create_subscription(Clock, "clock", self.on_clock, qos)   # this machine's own
-        self.announce_ready_when([(self.pub, self.peers)], [clock])
+        self.announce_ready_when([(self.pub, "setpoint")], [clock])
+        self.watch_lockstep_progress("/clock from plant_integrator")
         self.cell = None
         if self.mode == "realtime":
             if self.setpoint_record is SetpointSample:
@@ -57,11 +58,6 @@ class SetpointGenerator(SuiteNode):
             else:
                 self.get_logger().info("cell interfaces need an AxisSetpoint stream: not available "
                                        f"for {self.cfg.machine}")
-
-    def on_ready(self) -> None:
-        # standalone (no suite around, e.g. in a cell with another plant): start by ourselves
-        if not self.suite["wait_for"]:
-            self.start()
 
     def on_status(self, msg) -> None:
         # the stream starts when the plant starts the run (every node has matched by then)
@@ -87,6 +83,7 @@ class SetpointGenerator(SuiteNode):
     def on_clock(self, msg: Clock) -> None:
         if self.mode != "lockstep" or not self.running:
             return
+        self.progressed()
         ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         self.clock_tick = ns // (1_000_000_000 // self.rates.control_hz)
         self.publish_ahead()

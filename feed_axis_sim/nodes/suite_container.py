@@ -9,8 +9,9 @@ same topics::
     ros2 run feed_axis_sim suite_container --ros-args --params-file config/servo_axis.yaml \\
         -p clock_mode:=realtime -p record:=true -p record_dir:=bags
 
-``record`` (bool, default false) adds the recorder. The process ends when the run is done;
-its exit code is the first failing node's, as a node's own process would give.
+``record`` (bool, default false) adds the recorder (every node reads it: the plant waits for
+it). The process ends when the run is done; its exit code is the first failing node's, as a
+node's own process would give.
 """
 from __future__ import annotations
 
@@ -27,13 +28,13 @@ from feed_axis_sim.nodes.common import run_nodes
 
 
 class SuiteContainer(Node):
-    """The container's own node: its ``record`` parameter, and its report to the launcher."""
+    """The container's own node: reads ``record`` and reports the process's exit code to the
+    launcher (``status_file``)."""
 
     def __init__(self) -> None:
         super().__init__(CONTAINER)
         self.record = bool(self.declare_parameter(
-            "record", False, ParameterDescriptor(description="compose the recorder too (bags under record_dir)",
-                                                 read_only=True)).value)
+            "record", False, ParameterDescriptor(description="compose the recorder too", read_only=True)).value)
         self.status_file = str(self.declare_parameter(
             "status_file", "", ParameterDescriptor(description="the launcher's status file prefix",
                                                    read_only=True)).value)

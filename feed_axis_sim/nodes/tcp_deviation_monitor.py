@@ -40,7 +40,8 @@ class TcpDeviationMonitor(SuiteNode):
         self.loop = LoopTimer(1.0 / self.rates.monitor_hz, self.loop_time)     # realtime: per state handled
         self.follow_run_status()
         self.enable_runtime_parameters("monitor", MonitorParams, self.stage.set_params)
-        self.announce_ready_when([(self.pub, self.recording)], subs)
+        self.announce_ready_when([(self.pub, "tcp_deviation")], subs)
+        self.watch_lockstep_progress("state from plant_integrator")
 
     def on_setpoint(self, msg) -> None:
         sp = msg_to_record(msg, self.setpoint_record)
@@ -56,6 +57,7 @@ class TcpDeviationMonitor(SuiteNode):
         if reason:
             self.reject("state", reason)
             return
+        self.progressed()
         if st.seq % self.d_mon == 0:
             self.join.add_state(st)
 
