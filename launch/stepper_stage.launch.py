@@ -1,7 +1,10 @@
 """Stepper micro-stage suite on a regular ROS 2 install (same graph as `feed-axis-sim launch`).
 
-    ros2 launch feed_axis_sim stepper_stage.launch.py [clock_mode:=lockstep|realtime]
-        [duration:=0.0] [namespace:=] [record_dir:=bags] [run_name:=run] [use_sim_time:=false]
+    ros2 launch feed_axis_sim stepper_stage.launch.py [params_file:=FILE] [clock_mode:=lockstep|realtime]
+        [duration:=S] [namespace:=NS] [use_sim_time:=true|false] [record:=true|false]
+        [record_dir:=bags] [run_name:=NAME] [container:=true|false]
+
+Arguments, supervision: feed_axis_sim/launch_description.py (`--show-args` lists them).
 """
 from feed_axis_sim.launch_description import suite_launch_description
 

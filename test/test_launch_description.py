@@ -1,40 +1,135 @@
-"""The launch files of launch/ for a regular ROS 2 install (launch and launch_ros are not on
-any registry reachable here): run against stand-ins that record what they are given, each
-must start the project launcher's graph, name installed executables and an existing
-parameter file, and take the launcher's arguments."""
+"""The launch files of launch/ for a regular ROS 2 install: their arguments, the processes
+they start for given arguments, the gain warning and the supervision handler.
+
+Each test runs against stand-ins that mimic the parts of `launch` / `launch_ros` the
+description uses (those packages are on no registry reachable here), and against the real
+packages where they can be imported (docs/ros_cell.md: checked by hand that way)."""
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 import types
 from pathlib import Path
+from typing import Any
 
 import pytest
+import yaml
 
-from feed_axis_sim.launcher import NODES
+from feed_axis_sim.graph import CONTAINER, NODES
+from feed_axis_sim.launch_description import NodeFailed, on_node_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.py"))
+BOOL = ["true", "false"]
+ARGUMENTS = {"params_file", "clock_mode", "duration", "namespace", "use_sim_time", "record", "record_dir",
+             "run_name", "container"}
 
 
-class _Recorded:
-    def __init__(self, *args, **kwargs) -> None:
+# --- stand-ins: the attributes and methods of the real classes that the tests use ---
+
+class _Entity:
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
         self.args, self.kwargs = args, kwargs
 
 
-@pytest.fixture()
-def fake_launch(monkeypatch):
-    """Minimal `launch` / `launch_ros` modules whose actions record their arguments."""
+class _LaunchDescription(_Entity):
+    @property
+    def entities(self) -> list:
+        return self.args[0]
+
+
+class _DeclareLaunchArgument(_Entity):
+    def __init__(self, name: str, *, default_value: Any = None, description: str | None = None,
+                 choices: list[str] | None = None) -> None:
+        self.name, self.default_value, self.description, self.choices = name, default_value, description, choices
+
+    def execute(self, context) -> None:
+        value = context.launch_configurations.setdefault(self.name, _perform(self.default_value, context))
+        if self.choices is not None and value not in self.choices:
+            raise RuntimeError(f"Argument '{self.name}' provided value '{value}' is not valid")
+
+
+class _PathJoinSubstitution(_Entity):
+    def perform(self, context) -> str:
+        return "/".join(_perform(p, context) for p in self.args[0])
+
+
+class _FindPackageShare(_Entity):
+    def perform(self, context) -> str:
+        from ament_index_python.packages import get_package_share_directory
+        return get_package_share_directory(self.args[0])
+
+
+class _OpaqueFunction(_Entity):
+    def execute(self, context) -> list:
+        return self.kwargs["function"](context)
+
+
+class _RegisterEventHandler(_Entity):
+    @property
+    def event_handler(self):
+        return self.args[0]
+
+
+class _OnProcessExit(_Entity):
+    def handle(self, event, context):
+        return self.kwargs["on_exit"](event, context)
+
+
+class _ParameterValue(_Entity):
+    def __init__(self, value: Any, *, value_type: type | None = None) -> None:
+        self.value, self.value_type = value, value_type
+
+
+class _LogInfo(_Entity):
+    @property
+    def msg(self) -> str:
+        return self.kwargs["msg"]
+
+
+def _perform(value: Any, context) -> str:
+    return value if isinstance(value, str) else value.perform(context)
+
+
+class _Context:
+    def __init__(self) -> None:
+        self.launch_configurations: dict[str, str] = {}
+        self.is_shutdown = False
+
+
+@pytest.fixture(params=["stand-ins", "launch"])
+def api(request, monkeypatch) -> str:
+    """'stand-ins': modules of stand-ins in place of launch / launch_ros; 'launch': the real
+    packages (skipped where they are not installed)."""
+    if request.param == "launch":
+        pytest.importorskip("launch")
+        pytest.importorskip("launch_ros")
+        return request.param
     mods = {name: types.ModuleType(name) for name in
-            ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
-             "launch_ros.substitutions")}
-    for cls, mod in (("LaunchDescription", "launch"), ("DeclareLaunchArgument", "launch.actions"),
-                     ("LaunchConfiguration", "launch.substitutions"), ("PathJoinSubstitution", "launch.substitutions"),
-                     ("Node", "launch_ros.actions"), ("FindPackageShare", "launch_ros.substitutions")):
-        setattr(mods[mod], cls, type(cls, (_Recorded,), {}))
+            ("launch", "launch.actions", "launch.substitutions", "launch.event_handlers", "launch_ros",
+             "launch_ros.actions", "launch_ros.substitutions", "launch_ros.parameter_descriptions")}
+    for mod, cls, impl in (("launch", "LaunchDescription", _LaunchDescription),
+                           ("launch.actions", "DeclareLaunchArgument", _DeclareLaunchArgument),
+                           ("launch.actions", "OpaqueFunction", _OpaqueFunction),
+                           ("launch.actions", "RegisterEventHandler", _RegisterEventHandler),
+                           ("launch.actions", "LogInfo", _LogInfo),
+                           ("launch.event_handlers", "OnProcessExit", _OnProcessExit),
+                           ("launch.substitutions", "PathJoinSubstitution", _PathJoinSubstitution),
+                           ("launch_ros.actions", "Node", type("Node", (_Entity,), {})),
+                           ("launch_ros.substitutions", "FindPackageShare", _FindPackageShare),
+                           ("launch_ros.parameter_descriptions", "ParameterValue", _ParameterValue)):
+        setattr(mods[mod], cls, impl)
     for name, mod in mods.items():
         monkeypatch.setitem(sys.modules, name, mod)
-    return mods
+    return request.param
+
+
+def _context(api: str):
+    if api == "launch":
+        from launch import LaunchContext
+        return LaunchContext()
+    return _Context()
 
 
 def _load(path: Path):
@@ -44,24 +139,159 @@ def _load(path: Path):
     return mod.generate_launch_description()
 
 
+def _kind(entity) -> str:
+    return type(entity).__name__.lstrip("_")
+
+
+def _run(api: str, path: Path, **arguments: str) -> tuple[Any, list[dict], list[str]]:
+    """Evaluate the launch file with ``arguments`` as `ros2 launch` would: (context, the node
+    processes it starts, the messages it logs)."""
+    ld = _load(path)
+    context = _context(api)
+    context.launch_configurations.update(arguments)
+    nodes, logs = [], []
+    for e in ld.entities:
+        if _kind(e) == "DeclareLaunchArgument":
+            e.execute(context)
+    for e in ld.entities:
+        if _kind(e) == "OpaqueFunction":
+            for out in e.execute(context) or []:
+                if _kind(out) == "Node":
+                    nodes.append(_node(out, context))
+                elif _kind(out) == "LogInfo":
+                    logs.append(_text(out.msg, context))
+    return context, nodes, logs
+
+
+def _node(node, context) -> dict:
+    """A Node action as package, executable, name, namespace and evaluated parameters."""
+    if isinstance(node, _Entity):
+        k = node.kwargs
+        params = [{n: v.value_type(v.value) if isinstance(v, _ParameterValue) else v for n, v in p.items()}
+                  if isinstance(p, dict) else p for p in k["parameters"]]
+        return {"package": k["package"], "executable": k["executable"], "name": k.get("name"),
+                "namespace": k.get("namespace"), "parameters": params}
+    from launch_ros.utilities import evaluate_parameters
+    params = [p if isinstance(p, dict) else str(p) for p in evaluate_parameters(context, node._Node__parameters)]
+    return {"package": node.node_package, "executable": node.node_executable, "name": node._Node__node_name,
+            "namespace": node._Node__node_namespace, "parameters": params}
+
+
+def _text(msg, context) -> str:
+    if isinstance(msg, str):
+        return msg
+    from launch.utilities import perform_substitutions
+    return perform_substitutions(context, msg)
+
+
+def _machine(path: Path) -> str:
+    return path.name.removesuffix(".launch.py")
+
+
 def test_there_is_a_launch_file_per_machine():
     machines = {p.stem for p in (ROOT / "config").glob("*.yaml")}
-    assert {p.name.removesuffix(".launch.py") for p in LAUNCH_FILES} == machines
+    assert {_machine(p) for p in LAUNCH_FILES} == machines
 
 
 @pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
-def test_launch_file_starts_the_launchers_graph_from_an_existing_parameter_file(path, fake_launch):
-    ld = _load(path)
-    entities = ld.args[0]
-    declared = {e.args[0]: e.kwargs["default_value"] for e in entities if type(e).__name__ == "DeclareLaunchArgument"}
-    nodes = [e for e in entities if type(e).__name__ == "Node"]
-    # the project launcher's arguments
-    assert {"clock_mode", "duration", "namespace", "record_dir", "run_name", "use_sim_time"} <= set(declared)
-    # the same nodes as the launcher starts (with the recorder), each an installed executable
-    assert [n.kwargs["executable"] for n in nodes] == list(NODES) + ["recorder"]
-    assert all(n.kwargs["package"] == "feed_axis_sim" for n in nodes)
-    assert all((Path(sys.prefix) / "lib/feed_axis_sim" / n.kwargs["executable"]).is_file() for n in nodes)
-    # the parameter file: share/feed_axis_sim/config/<machine>.yaml, which exists in config/
-    share = nodes[0].kwargs["parameters"][0]
-    assert share.args[0][1:] == ["config", path.name.replace(".launch.py", ".yaml")]
-    assert (ROOT / "config" / share.args[0][2]).is_file()
+def test_every_argument_has_a_description_and_the_closed_ones_their_choices(path, api):
+    args = {e.name: e for e in _load(path).entities if _kind(e) == "DeclareLaunchArgument"}
+    assert set(args) == ARGUMENTS
+    assert all(a.description and a.description != "no description given" for a in args.values())
+    assert args["clock_mode"].choices == ["lockstep", "realtime"]
+    assert all(args[n].choices == BOOL for n in ("record", "use_sim_time", "container"))
+    context, _, _ = _run(api, path)
+    defaults = context.launch_configurations
+    # the package's parameter file of this machine, installed from config/
+    params = Path(defaults["params_file"])
+    assert params.parts[-3:] == ("feed_axis_sim", "config", f"{_machine(path)}.yaml") and params.is_file()
+    assert (ROOT / "config" / params.name).is_file()
+    assert re.fullmatch(rf"{_machine(path)}_\d{{8}}_\d{{6}}", defaults["run_name"])
+    assert (defaults["clock_mode"], defaults["record"], defaults["record_dir"], defaults["container"]) == (
+        "lockstep", "true", "bags", "false")
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_the_default_graph_is_the_launchers_with_the_recorder(path, api):
+    context, nodes, _ = _run(api, path, duration="2.5", namespace="m1")
+    assert [n["executable"] for n in nodes] == list(NODES) + ["recorder"]
+    assert all(n["package"] == "feed_axis_sim" and n["name"] == n["executable"] and n["namespace"] == "m1"
+               for n in nodes)
+    # where ros2 run looks: <prefix of the package in the ament index>/lib/<package>/
+    from ament_index_python.packages import get_package_prefix
+    assert all((Path(get_package_prefix("feed_axis_sim")) / "lib/feed_axis_sim" / n["executable"]).is_file()
+               for n in nodes)
+    for n in nodes:
+        params_file, over = n["parameters"]
+        assert params_file == context.launch_configurations["params_file"]
+        bag = {"record_dir": "bags", "run_name": context.launch_configurations["run_name"]}
+        # no launcher-only parameters: the nodes start in step by themselves
+        assert over == {"clock_mode": "lockstep", "duration": 2.5, "use_sim_time": False,
+                        **(bag if n["executable"] == "recorder" else {})}
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_record_false_starts_no_recorder(path, api):
+    _, nodes, _ = _run(api, path, record="false")
+    assert [n["executable"] for n in nodes] == list(NODES)
+
+
+@pytest.mark.parametrize("record", BOOL)
+def test_container_true_starts_every_node_in_one_suite_container(record, api):
+    path = ROOT / "launch/servo_axis.launch.py"
+    context, nodes, _ = _run(api, path, container="true", record=record, run_name="20250101", use_sim_time="true",
+                             clock_mode="realtime")
+    assert len(nodes) == 1
+    (node,) = nodes
+    # no node name: it would rename every node of the process
+    assert (node["package"], node["executable"], node["name"]) == ("feed_axis_sim", CONTAINER, None)
+    params_file, over, own = node["parameters"]
+    assert params_file == context.launch_configurations["params_file"]
+    assert over == {"clock_mode": "realtime", "duration": 0.0, "use_sim_time": True, "record_dir": "bags",
+                    "run_name": "20250101"}
+    # `record` is the container node's own, in whatever namespace
+    assert yaml.safe_load(Path(own).read_text()) == {"/**/suite_container": {"ros__parameters": {
+        "record": record == "true"}}}
+
+
+def test_a_value_outside_the_choices_is_refused(api):
+    with pytest.raises(RuntimeError, match="clock_mode"):
+        _run(api, ROOT / "launch/servo_axis.launch.py", clock_mode="bogus")
+
+
+def test_a_duration_that_is_no_number_is_refused_with_its_name(api):
+    with pytest.raises(ValueError, match="duration:='abc' is not a number"):
+        _run(api, ROOT / "launch/servo_axis.launch.py", duration="abc")
+
+
+def test_realtime_logs_the_launchers_gain_warning(api):
+    path = ROOT / "launch/servo_axis.launch.py"
+    _, _, logs = _run(api, path, clock_mode="realtime")
+    assert len(logs) == 1 and "unstable with a command one period late (spectral radius 1.171)" in logs[0]
+    assert "params_file:=" in logs[0]
+    assert _run(api, path)[2] == []             # lockstep: no warning
+
+
+class _Exited:
+    """What the handler reads of a launch.events.process.ProcessExited."""
+
+    def __init__(self, returncode: int) -> None:
+        self.returncode, self.process_name = returncode, "axis_controller-2"
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_a_node_that_exits_non_zero_stops_the_launch_with_a_non_zero_code(path, api):
+    handlers = [e.event_handler for e in _load(path).entities if _kind(e) == "RegisterEventHandler"]
+    assert [_kind(h) for h in handlers] == ["OnProcessExit"]
+    (handler,) = handlers
+    context = _context(api)
+    # raised into the launch loop: LaunchService logs it, shuts every process down, returns 1
+    with pytest.raises(NodeFailed, match="axis_controller-2 exited with code 2"):
+        handler.handle(_Exited(2), context)
+    assert not handler.handle(_Exited(0), context)       # a node done: the launch ends when idle
+
+
+def test_exits_during_the_shutdown_are_no_new_failure():
+    context = _Context()
+    context.is_shutdown = True        # the nodes stopped by the launch's own shutdown
+    assert on_node_exit(_Exited(-2), context) is None

@@ -4,7 +4,9 @@ Subscriptions take the CDR bytes as they arrive (``raw=True``) and the bag store
 unchanged; the log time of a message is its header stamp (simulated time in lockstep).
 The run's parameters, machine, clock mode, rates, version and command line go into the
 bag's metadata. In lockstep the recorder ends once the plant reports DONE and every stream
-holds duration x rate messages; in realtime shortly after DONE.
+holds duration x rate messages; in realtime shortly after DONE. A bag that exists already
+is refused at start-up with one line and exit code 3; without ``run_name`` the bag gets a
+fresh name.
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ from pathlib import Path
 
 import feed_axis_msgs.msg as fam
 
-from feed_axis_sim.bag.writer import BagWriter, run_info
+from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.common import SuiteNode, run_node
 from feed_axis_sim.nodes.qos import status_qos, stream_qos
 from feed_axis_sim.params import to_plain
@@ -24,19 +27,41 @@ from feed_axis_sim.sim.machines import topic_types
 _STAMP = struct.Struct("<iI")     # CDR little-endian header.stamp after the 4-byte encapsulation
 
 
+def bag_path(record_dir: str, run_name: str, machine: str) -> Path:
+    """``record_dir/run_name``; without a run name a fresh one, ``<machine>_%Y%m%d_%H%M%S``
+    as the launcher names runs, with ``_2``, ``_3`` ... when that bag exists already."""
+    if run_name:
+        return Path(record_dir) / run_name
+    stem = Path(record_dir) / time.strftime(f"{machine}_%Y%m%d_%H%M%S")
+    path, n = stem, 1
+    while path.exists():
+        n += 1
+        path = stem.with_name(f"{stem.name}_{n}")
+    return path
+
+
 class Recorder(SuiteNode):
     def __init__(self) -> None:
         super().__init__("recorder")
         record_dir = str(self.suite["record_dir"]) or "bags"
-        run_name = str(self.suite["run_name"]) or time.strftime("run_%Y%m%d_%H%M%S")
-        self.path = Path(record_dir) / run_name
+        self.path = bag_path(record_dir, str(self.suite["run_name"]), self.cfg.machine)
         ns = self.get_namespace().rstrip("/")
         topics = {t: f"{ns}/{t}" for t in self.cfg.recording.topics}
         info = run_info(self.cfg.machine, self.mode, self.cfg.sections, to_plain(self.rates),
                         sys.argv, self.cfg.source)
         types = topic_types(self.machine)
-        self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
-                             compression=self.cfg.recording.compression)
+        self.bag: BagWriter | None = None
+        self.expected: dict[str, int] = {}
+        try:
+            check_record_dir(record_dir)
+            # refuses a bag that exists already before it creates anything
+            self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
+                                 compression=self.cfg.recording.compression)
+        except BagError as err:
+            # one line and exit 3 (a bag problem); run_node sees the node finished and ends it
+            self.get_logger().error(str(err))
+            self.finish(3)
+            return
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
         # duration x rate per stream; run_status is not a stream
@@ -85,13 +110,15 @@ class Recorder(SuiteNode):
 
     def node_report(self) -> dict:
         out = super().node_report()
-        out["messages"] = dict(self.bag.counts)
+        counts = self.bag.counts if self.bag is not None else {}
+        out["messages"] = dict(counts)
         out["expected"] = dict(self.expected)
-        out["lost"] = {t: max(0, n - self.bag.counts[t]) for t, n in self.expected.items()}
+        out["lost"] = {t: max(0, n - counts.get(t, 0)) for t, n in self.expected.items()}
         return out
 
     def close_outputs(self) -> None:
-        self.bag.close()      # SIGINT or an error: what was written stays readable
+        if self.bag is not None:      # None: refused at start-up, nothing was written
+            self.bag.close()          # SIGINT or an error: what was written stays readable
 
     def destroy_node(self) -> None:
         self.close_outputs()
