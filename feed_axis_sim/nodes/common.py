@@ -172,7 +172,8 @@ class SuiteNode(SuiteParameters, Node):
         missing = self.unmatched()
         if missing:
             if self._startup.expired():
-                self.give_up(f"not matched after {self._startup.timeout:g} s: waiting for " + "; ".join(missing))
+                self.give_up(f"the run did not start within {self._startup.timeout:g} s: not matched: "
+                             + "; ".join(missing))
             return
         self._ready_timer.cancel()
         # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to

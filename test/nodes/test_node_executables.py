@@ -68,12 +68,12 @@ def _inputs(node):
 
 
 @pytest.mark.parametrize("node, topic, msg_type, needs_inputs", [
-    ("setpoint_generator", "setpoint", "AxisSetpoint", False),
-    ("plant_integrator", "state", "PlantState", False),
     ("axis_controller", "command", "DriveCommand", True),
     ("tcp_deviation_monitor", "tcp_deviation", "TcpDeviation", True),
 ])
 def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, topic, msg_type, needs_inputs):
+    """The consumers answer what they are fed (the generator and the plant start with the
+    graph: test_standalone_start.py)."""
     import feed_axis_msgs.msg as fam
     pnode, ex = probe
     got = []

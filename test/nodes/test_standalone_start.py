@@ -1,0 +1,69 @@
+"""A machine's nodes started one by one as `ros2 run` starts them (lib/feed_axis_sim/<node>,
+separate processes, the parameter file and clock_mode alone, no launcher): they find each
+other, start in step and end by themselves; a graph with a node missing stops within the
+start-up timeout, naming what it waits for."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from feed_axis_sim.graph import NODES, RECORDER
+from feed_axis_sim.launcher import ros_environment
+
+pytestmark = pytest.mark.ros
+
+PREFIX = Path(sys.prefix)
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+
+
+def _ros2_run(node: str, config: Path, *params: str, cwd: Path) -> subprocess.Popen:
+    args = [str(PREFIX / "lib/feed_axis_sim" / node), "--ros-args", "--params-file", str(config)]
+    for p in params:
+        args += ["-p", p]
+    return subprocess.Popen(args, env=ros_environment(), cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _finish(procs: dict[str, subprocess.Popen], timeout: float) -> dict[str, tuple[int, str]]:
+    out = {}
+    try:
+        for n, p in procs.items():
+            log = p.communicate(timeout=timeout)[0]
+            out[n] = (p.returncode, log)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return out
+
+
+def test_nodes_started_one_by_one_run_a_lockstep_run_equal_to_batch(tmp_path):
+    cfg = CONFIG / "servo_axis.yaml"
+    procs = {n: _ros2_run(n, cfg, "clock_mode:=lockstep", cwd=tmp_path) for n in NODES}
+    procs[RECORDER] = _ros2_run(RECORDER, cfg, "clock_mode:=lockstep", "record_dir:=bags", "run_name:=standalone",
+                                cwd=tmp_path)
+    res = _finish(procs, timeout=240)
+    assert all(code == 0 for code, _ in res.values()), {n: (c, log[-800:]) for n, (c, log) in res.items() if c}
+    batch = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "simulate", str(cfg), "--record",
+                            str(tmp_path / "bags"), "--name", "batch"], capture_output=True, text=True, timeout=240)
+    assert batch.returncode == 0, batch.stderr
+    same = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "bags/standalone"),
+                           str(tmp_path / "bags/batch"), "--tolerance", "1e-9"], capture_output=True, text=True,
+                          timeout=240)
+    assert same.returncode == 0, same.stdout
+
+
+def test_a_lockstep_graph_with_a_node_missing_stops_naming_it(tmp_path):
+    cfg = CONFIG / "servo_axis.yaml"
+    present = [n for n in NODES if n != "axis_controller"]
+    procs = {n: _ros2_run(n, cfg, "clock_mode:=lockstep", "startup_timeout:=5.0", cwd=tmp_path) for n in present}
+    res = _finish(procs, timeout=120)
+    code, log = res["plant_integrator"]
+    assert code == 1, log[-1500:]
+    assert "axis_controller" in log and "within 5 s" in log, log[-1500:]
+    # the others stop too: nothing waits forever
+    assert all(c != 0 for c, _ in res.values()), {n: c for n, (c, _) in res.items()}
