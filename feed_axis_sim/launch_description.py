@@ -12,12 +12,9 @@ with 0. ``launch`` and ``launch_ros`` come with ROS 2 and are imported only when
 """
 from __future__ import annotations
 
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from feed_axis_sim.graph import CONTAINER, RECORDER, nodes_of_run
 
@@ -70,26 +67,19 @@ def suite_processes(context: Any) -> list:
     from launch_ros.parameter_descriptions import ParameterValue
     arg = context.launch_configurations
     record = arg["record"] == "true"
-    # the nodes start in step by themselves: no launcher-only parameters (peers, wait_for)
+    # the nodes start in step by themselves: no launcher-only parameters; `record` tells the
+    # plant to wait for the recorder (and the container to compose one)
     run = {"clock_mode": arg["clock_mode"], "duration": _duration(arg["duration"]),
-           "use_sim_time": arg["use_sim_time"] == "true"}
+           "use_sim_time": arg["use_sim_time"] == "true", "record": record}
     # strings as given: launch_ros reads a plain string value as YAML (run_name:=20250101 an int)
     bag = {k: ParameterValue(arg[k], value_type=str) for k in ("record_dir", "run_name")}
     if arg["container"] == "true":
         # no node name: a name given to a process renames every node in it
         return [Node(package=PACKAGE, executable=CONTAINER, namespace=arg["namespace"], output="screen",
-                     parameters=[arg["params_file"], {**run, **bag}, _container_parameters(record)])]
+                     parameters=[arg["params_file"], {**run, **bag}])]
     return [Node(package=PACKAGE, executable=n, name=n, namespace=arg["namespace"], output="screen",
                  parameters=[arg["params_file"], {**run, **bag} if n == RECORDER else run])
             for n in nodes_of_run(record)]
-
-
-def _container_parameters(record: bool) -> str:
-    """A parameter file for the container's own node in any namespace (``-p suite_container:record:=``
-    does not reach it under a namespace; ``/**/suite_container`` in a file does)."""
-    with tempfile.NamedTemporaryFile("w", prefix=f"{CONTAINER}_", suffix=".yaml", delete=False) as f:
-        yaml.safe_dump({f"/**/{CONTAINER}": {"ros__parameters": {"record": record}}}, f)
-    return f.name
 
 
 def gain_warning(context: Any) -> list:

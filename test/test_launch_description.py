@@ -226,7 +226,7 @@ def test_the_default_graph_is_the_launchers_with_the_recorder(path, api):
         assert params_file == context.launch_configurations["params_file"]
         bag = {"record_dir": "bags", "run_name": context.launch_configurations["run_name"]}
         # no launcher-only parameters: the nodes start in step by themselves
-        assert over == {"clock_mode": "lockstep", "duration": 2.5, "use_sim_time": False,
+        assert over == {"clock_mode": "lockstep", "duration": 2.5, "use_sim_time": False, "record": True,
                         **(bag if n["executable"] == "recorder" else {})}
 
 
@@ -245,13 +245,11 @@ def test_container_true_starts_every_node_in_one_suite_container(record, api):
     (node,) = nodes
     # no node name: it would rename every node of the process
     assert (node["package"], node["executable"], node["name"]) == ("feed_axis_sim", CONTAINER, None)
-    params_file, over, own = node["parameters"]
+    params_file, over = node["parameters"]
     assert params_file == context.launch_configurations["params_file"]
+    # `record` goes to every node: the container composes a recorder, the plant waits for it
     assert over == {"clock_mode": "realtime", "duration": 0.0, "use_sim_time": True, "record_dir": "bags",
-                    "run_name": "20250101"}
-    # `record` is the container node's own, in whatever namespace
-    assert yaml.safe_load(Path(own).read_text()) == {"/**/suite_container": {"ros__parameters": {
-        "record": record == "true"}}}
+                    "run_name": "20250101", "record": record == "true"}
 
 
 def test_a_value_outside_the_choices_is_refused(api):
