@@ -5,30 +5,37 @@ ROS 2 node; the node validates and answers with a reason when it refuses.
 """
 from __future__ import annotations
 
+import difflib
 import os
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
-from feed_axis_sim.params import parse_value
+from feed_axis_sim.params import ParameterError, parse_value
 
 __all__ = ["set_parameter", "get_parameter"]
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
-def _call(node_name: str, service: str, request: Any, srv_type: type, timeout: float) -> Any:
+@contextmanager
+def _session(node_name: str, timeout: float) -> Iterator[Callable[[str, Any, type], Any]]:
+    """A client node for the duration of the block; yields call(service, request, srv_type)."""
     import rclpy
     rclpy.init()
     try:
         node = rclpy.create_node("feed_axis_sim_param_client")
         name = node_name if node_name.startswith("/") else "/" + node_name
-        client = node.create_client(srv_type, f"{name}/{service}")
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"node '{name}' is not running (no {service} service)")
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-        if not future.done():
-            raise TimeoutError(f"node '{name}' did not answer {service}")
-        return future.result()
+
+        def call(service: str, request: Any, srv_type: type) -> Any:
+            client = node.create_client(srv_type, f"{name}/{service}")
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise TimeoutError(f"node '{name}' is not running (no {service} service)")
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+            if not future.done():
+                raise TimeoutError(f"node '{name}' did not answer {service}")
+            return future.result()
+        yield call
     finally:
         rclpy.shutdown()
 
@@ -54,15 +61,26 @@ def _to_parameter_value(value: Any):
 def set_parameter(node: str, name: str, text: str, timeout: float = 5.0) -> tuple[bool, str]:
     """Set ``name`` on ``node`` to the YAML-read ``text``; returns (accepted, reason)."""
     from rcl_interfaces.msg import Parameter
-    from rcl_interfaces.srv import SetParameters
+    from rcl_interfaces.srv import ListParameters, SetParameters
     req = SetParameters.Request(parameters=[Parameter(name=name, value=_to_parameter_value(parse_value(text)))])
-    res = _call(node, "set_parameters", req, SetParameters, timeout)
-    r = res.results[0]
-    return bool(r.successful), r.reason
+    with _session(node, timeout) as call:
+        r = call("set_parameters", req, SetParameters).results[0]
+        if r.successful:
+            return True, r.reason
+        # rclpy's reason for an undeclared name does not name it: say so, with the nearest one
+        names = call("list_parameters", ListParameters.Request(), ListParameters).result.names
+    if name not in names:
+        near = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        return False, f"parameter '{name}' is not a parameter of this node" + (
+            f" (did you mean '{near[0]}'?)" if near else "")
+    return False, r.reason
 
 
 def get_parameter(node: str, name: str, timeout: float = 5.0) -> Any:
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
-    res = _call(node, "get_parameters", GetParameters.Request(names=[name]), GetParameters, timeout)
+    with _session(node, timeout) as call:
+        res = call("get_parameters", GetParameters.Request(names=[name]), GetParameters)
+    if not res.values:           # rclpy answers an undeclared name with no values
+        raise ParameterError(name, f"not a parameter of node '{node}'")
     return parameter_value_to_python(res.values[0])

@@ -51,6 +51,9 @@ __all__ = [
     "parse_run_config",
     "load_run_config",
     "runtime_parameters",
+    "SchemaEntry",
+    "parameter_schema",
+    "run_schema",
     "KV_PER_MIN_TO_PER_S",
 ]
 
@@ -297,16 +300,49 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
-def runtime_parameters(cls: type, prefix: str = "") -> dict[str, Spec]:
-    """Dotted names of the fields of ``cls`` that may change at runtime."""
-    out: dict[str, Spec] = {}
+@dataclass(frozen=True)
+class SchemaEntry:
+    """One parameter of the schema: its Python type (float, int, bool, str or tuple[X, ...]) and Spec."""
+
+    type: Any
+    spec: Spec
+
+    def check(self, name: str, value: Any) -> Any:
+        """``value`` validated and converted as :func:`build` does (a tuple for a list), else
+        :class:`ParameterError`."""
+        return _convert(name, self.type, value, self.spec)
+
+
+def parameter_schema(cls: type, prefix: str = "") -> dict[str, SchemaEntry]:
+    """Every parameter of the dataclass ``cls`` by dotted name, nested dataclasses walked.
+
+    Fields without a :func:`spec` that are not dataclasses are not parameters
+    (``RunConfig.sections``, ``.source``); every field of a parameter class carries one.
+    """
+    out: dict[str, SchemaEntry] = {}
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         tp = hints[f.name]
+        if typing.get_origin(tp) is typing.Union or str(typing.get_origin(tp)) == "types.UnionType":
+            tp = next(a for a in typing.get_args(tp) if a is not type(None))   # as _convert reads it
         if dataclasses.is_dataclass(tp):
-            out.update(runtime_parameters(tp, f"{prefix}{f.name}."))
-        elif field_spec(f).runtime:
-            out[f"{prefix}{f.name}"] = field_spec(f)
+            out.update(parameter_schema(tp, f"{prefix}{f.name}."))
+        elif f.init and "spec" in f.metadata:
+            out[f"{prefix}{f.name}"] = SchemaEntry(tp, field_spec(f))
+    return out
+
+
+def runtime_parameters(cls: type, prefix: str = "") -> dict[str, Spec]:
+    """Dotted names of the fields of ``cls`` that may change at runtime."""
+    return {n: e.spec for n, e in parameter_schema(cls, prefix).items() if e.spec.runtime}
+
+
+def run_schema(sections: Mapping[str, type]) -> dict[str, SchemaEntry]:
+    """Every parameter a run's file may hold: the run's own (:class:`RunConfig`) and those of
+    the machine's ``sections`` (section name -> parameter class, as the machine builds them)."""
+    out = parameter_schema(RunConfig)
+    for section, cls in sections.items():
+        out.update(parameter_schema(cls, section + "."))
     return out
 
 
@@ -322,10 +358,10 @@ ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 class RatesParams:
     """Rates of the schedule. Every rate divides the base tick; the plant steps inside a period."""
 
-    base_tick_hz: int = spec(1000, unit="Hz", positive=True, max=100000)
-    control_hz: int = spec(1000, unit="Hz", positive=True)
-    setpoint_hz: int = spec(1000, unit="Hz", positive=True)
-    monitor_hz: int = spec(1000, unit="Hz", positive=True)
+    base_tick_hz: int = spec(1000, unit="Hz", positive=True, max=100000, doc="the schedule's tick")
+    control_hz: int = spec(1000, unit="Hz", positive=True, doc="command and state streams (the base tick)")
+    setpoint_hz: int = spec(1000, unit="Hz", positive=True, doc="setpoint stream")
+    monitor_hz: int = spec(1000, unit="Hz", positive=True, doc="tcp_deviation stream")
     joint_states_hz: int = spec(100, unit="Hz", positive=True,
                                 doc="sensor_msgs/JointState publication (ROS cell interface)")
     clock_hz: int = spec(100, unit="Hz", positive=True,
@@ -362,8 +398,9 @@ class RatesParams:
 
 @dataclass(frozen=True, kw_only=True)
 class RecordingParams:
-    topics: tuple[str, ...] = spec(("setpoint", "command", "state", "tcp_deviation", "run_status"))
-    compression: str = spec("none", choices=("none", "zstd"))
+    topics: tuple[str, ...] = spec(("setpoint", "command", "state", "tcp_deviation", "run_status"),
+                                   doc="relative topic names the recorder writes into the bag")
+    compression: str = spec("none", choices=("none", "zstd"), doc="MCAP chunk compression")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -377,17 +414,22 @@ class RosParams:
                                       "generator processes, as ros2_control's thread_priority (0: normal)")
 
 
+MACHINES = ("servo_axis", "stepper_stage", "gantry")
+CLOCK_MODES = ("lockstep", "realtime")
+
+
 @dataclass(frozen=True, kw_only=True)
 class RunConfig:
     """A validated parameter file: the run settings plus the machine's own sections (raw)."""
 
-    machine: str
-    clock_mode: str
-    duration: float
+    machine: str = spec(choices=MACHINES, doc="which machine this file describes")
+    clock_mode: str = spec(choices=CLOCK_MODES, doc="lockstep: simulated time, deterministic; "
+                                                    "realtime: wall-clock loops")
+    duration: float = spec(unit="s", min=0.0, doc="simulated time of the run (0: the machine's own cycle)")
     rates: RatesParams
     recording: RecordingParams
     ros: RosParams
-    setpoints_from: str           # a bag whose setpoint stream replaces the generator's ("" = none)
+    setpoints_from: str = spec(doc="a bag whose setpoint stream replaces the generator's ('' = none)")
     sections: dict[str, Any]      # the whole nested mapping, as loaded (recorded into bags)
     source: str = ""
 
@@ -398,7 +440,7 @@ class RunConfig:
         return parse_run_config(m, self.source)
 
 
-MACHINES = ("servo_axis", "stepper_stage", "gantry")
+_RUN_FIELDS = {f.name: field_spec(f) for f in dataclasses.fields(RunConfig)}
 
 
 def parse_run_config(mapping: Mapping[str, Any], source: str = "") -> RunConfig:
@@ -412,9 +454,9 @@ def parse_run_config(mapping: Mapping[str, Any], source: str = "") -> RunConfig:
         raise ParameterError("machine", f"unknown machine type '{machine}', expected one of "
                              f"{', '.join(MACHINES)}" + _suggest(str(machine), MACHINES))
     mode = mapping.get("clock_mode", "lockstep")
-    if mode not in ("lockstep", "realtime"):
+    if mode not in CLOCK_MODES:
         raise ParameterError("clock_mode", f"must be lockstep or realtime, got {mode!r}")
-    duration = _check_number("duration", mapping.get("duration", 0.0), Spec(unit="s", min=0.0), False)
+    duration = _check_number("duration", mapping.get("duration", 0.0), _RUN_FIELDS["duration"], False)
     rates = build(RatesParams, mapping.get("rates", {}) or {}, "rates.")
     recording = build(RecordingParams, mapping.get("recording", {}) or {}, "recording.")
     ros = build(RosParams, mapping.get("ros", {}) or {}, "ros.")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -84,3 +85,53 @@ def test_a_realtime_priority_beyond_sched_fifos_range_is_refused(servo_config_pa
     bad.write_text(servo_config_path.read_text().replace("realtime_priority: 0 ", "realtime_priority: 120"))
     with pytest.raises(ParameterError, match="realtime_priority"):
         load_run_config(bad)
+
+
+# --- the schema walk (what the nodes declare their parameters from) -------------------------------
+
+@pytest.mark.parametrize("machine", ["servo_axis", "stepper_stage", "gantry"])
+def test_the_schema_knows_every_parameter_of_each_shipped_file_with_its_type(machine):
+    import dataclasses
+    import typing
+
+    from feed_axis_sim.params import flatten
+    from feed_axis_sim.sim.machines import MACHINE_CLASSES, machine_schema
+    schema = machine_schema(machine)
+    flat = flatten(load_parameter_file(Path(__file__).resolve().parents[1] / "config" / f"{machine}.yaml"))
+    assert set(flat) <= set(schema)
+    for name, value in flat.items():
+        schema[name].check(name, value)          # every shipped value passes its own entry
+
+    def leaves(cls, prefix=""):                  # every field of the parameter classes
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if dataclasses.is_dataclass(hints[f.name]):
+                yield from leaves(hints[f.name], f"{prefix}{f.name}.")
+            else:
+                yield f"{prefix}{f.name}", f
+    for section, cls in MACHINE_CLASSES[machine].parameter_classes().items():
+        for name, f in leaves(cls, section + "."):
+            assert "spec" in f.metadata and name in schema, name      # the walk misses none
+
+
+def test_the_schema_walk_gives_type_spec_and_runtime_flag():
+    from feed_axis_sim.control.cascade import CascadeGains
+    from feed_axis_sim.params import parameter_schema, run_schema, runtime_parameters
+    from feed_axis_sim.sim.machines import machine_schema
+    s = machine_schema("servo_axis")
+    kv = s["controller.kv_per_min"]
+    assert kv.type is float and kv.spec.unit == "1/min" and kv.spec.min_exclusive and kv.spec.runtime
+    assert s["rates.base_tick_hz"].type is int and not s["rates.base_tick_hz"].spec.runtime
+    assert s["setpoint.waypoints"].type == tuple[float, ...] and s["ros.joint_names"].type == tuple[str, ...]
+    assert s["setpoint.profile"].spec.choices == ("trapezoid", "jerk_limited", "cubic")
+    assert s["machine"].spec.choices == ("servo_axis", "stepper_stage", "gantry")
+    assert s["duration"].spec.unit == "s" and s["duration"].spec.min == 0.0
+    assert "sections" not in s and "source" not in s          # RunConfig's own fields, not parameters
+    assert set(machine_schema("no_such_machine")) == set(run_schema({}))
+    assert runtime_parameters(CascadeGains, "controller.") == {
+        n: e.spec for n, e in parameter_schema(CascadeGains, "controller.").items() if e.spec.runtime}
+    assert "controller.kv_per_min" in runtime_parameters(CascadeGains, "controller.")
+    assert s["plant.motor.R"].check("plant.motor.R", 1) == 1.0     # an integer for a double
+    assert s["setpoint.waypoints"].check("setpoint.waypoints", [0.8, 1]) == (0.8, 1.0)
+    with pytest.raises(ParameterError, match="must be > 0 ohm"):
+        s["plant.motor.R"].check("plant.motor.R", 0.0)

@@ -25,11 +25,12 @@ from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisPara
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriver, StepperDriverParams, ideal_position
 from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
-from feed_axis_sim.params import RUN_KEYS, ParameterError, RunConfig, _suggest, build, spec
+from feed_axis_sim.params import (RUN_KEYS, ParameterError, RunConfig, SchemaEntry, _suggest, build, run_schema,
+                                  spec)
 from feed_axis_sim.sim.records import (TOPIC_TYPES, CommandSample, DeviationSample, PulseTrainSample,
                                       SetpointSample, StateSample)
 
-__all__ = ["Machine", "ServoAxisMachine", "StepperStageMachine", "build_machine", "stamp_ns",
+__all__ = ["Machine", "ServoAxisMachine", "StepperStageMachine", "build_machine", "machine_schema", "stamp_ns",
            "topic_types"]
 
 
@@ -293,11 +294,16 @@ class ServoAxisMachine:
 
     name = "servo_axis"
     setpoint_type = TOPIC_TYPES["setpoint"]
-    sections = ("plant", "controller", "setpoint", "monitor", "limits")
     axis_names = ("x",)
 
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        return {"plant": BallScrewAxisParams, "controller": CascadeGains, "setpoint": CycleParams,
+                "monitor": MonitorParams, "limits": LimitsParams}
+
     def __init__(self, cfg: RunConfig) -> None:
-        _check_sections(cfg, self.sections)
+        _check_sections(cfg, tuple(self.parameter_classes()))
         s = cfg.sections
         self.cfg = cfg
         self.params = ServoAxisConfig(
@@ -416,11 +422,16 @@ class StepperStageMachine:
     """The stepper-driven micro-stage: pulse train -> driver -> refined plant."""
 
     name = "stepper_stage"
-    sections = ("plant", "driver", "setpoint", "monitor")
     setpoint_type = ("feed_axis_msgs/msg/PulseTrain", PulseTrainSample)
 
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        return {"plant": StepperStageParams, "driver": StepperDriverParams, "setpoint": PulseSetpointParams,
+                "monitor": MonitorParams}
+
     def __init__(self, cfg: RunConfig) -> None:
-        _check_sections(cfg, self.sections)
+        _check_sections(cfg, tuple(self.parameter_classes()))
         s = cfg.sections
         self.cfg = cfg
         self.plant_params = StepperStageParams.from_mapping(s.get("plant", {}))
@@ -548,12 +559,18 @@ class GantryMachine:
     """The three-axis gantry: 18-DOF structure with three servo drives."""
 
     name = "gantry"
-    sections = ("plant", "drives", "setpoint", "monitor")
     setpoint_type = TOPIC_TYPES["setpoint"]
+
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        from feed_axis_sim.models.gantry import GantryDrives, GantryParams
+        return {"plant": GantryParams, "drives": GantryDrives, "setpoint": GantrySetpointParams,
+                "monitor": MonitorParams}
 
     def __init__(self, cfg: RunConfig) -> None:
         from feed_axis_sim.models.gantry import GantryConfig
-        _check_sections(cfg, self.sections)
+        _check_sections(cfg, tuple(self.parameter_classes()))
         s = cfg.sections
         self.cfg = cfg
         g = GantryConfig.from_mapping({k: s[k] for k in ("plant", "drives") if k in s})
@@ -598,6 +615,13 @@ class GantryMachine:
 
 MACHINE_CLASSES: dict[str, type] = {"servo_axis": ServoAxisMachine, "stepper_stage": StepperStageMachine,
                                     "gantry": GantryMachine}
+
+
+def machine_schema(machine: Any) -> dict[str, SchemaEntry]:
+    """Every parameter a file of ``machine`` may hold, by dotted name (the run's own alone for
+    an unknown machine, which :func:`build_machine` refuses)."""
+    cls = MACHINE_CLASSES.get(machine) if isinstance(machine, str) else None
+    return run_schema(cls.parameter_classes() if cls else {})
 
 
 def build_machine(cfg: RunConfig) -> Machine:
