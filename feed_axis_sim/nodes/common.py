@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
@@ -60,6 +61,7 @@ class SuiteNode(SuiteParameters, Node):
         self.setpoint_msg = getattr(fam, msgtype.rsplit("/", 1)[-1])
         self.finished = False
         self.exit_code = 0
+        self.finished_future = Future()      # done when the node finishes (run_nodes spins until then)
         self.pub_status = self.create_publisher(fam.RunStatus, "run_status", status_qos())
         # /diagnostics (absolute, as diagnostic aggregators expect), 1 Hz, from every node
         self.faults: list[str] = []
@@ -320,6 +322,8 @@ class SuiteNode(SuiteParameters, Node):
     def finish(self, code: int = 0) -> None:
         self.finished = True
         self.exit_code = code
+        if not self.finished_future.done():
+            self.finished_future.set_result(code)
         if self.status_file:       # the launcher collects <status_file>.<node>.json
             import json
             try:
@@ -367,10 +371,13 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
             executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
-        while rclpy.ok() and not stop and not all(n.finished for n in suite):
-            executor.spin_once(timeout_sec=0.05)
-            if any(n.finished and n.exit_code for n in suite):
+        while rclpy.ok() and not stop:
+            pending = [n for n in suite if not n.finished]
+            if not pending or any(n.finished and n.exit_code for n in suite):
                 break           # composed: one node's failure ends the process, as a process's would
+            # the executor's own loop until a node finishes, checking for a signal each 0.1 s
+            # (spin_once returns after every event: its Python loop cost a share of a core)
+            executor.spin_until_future_complete(pending[0].finished_future, timeout_sec=0.1)
         code = next((n.exit_code for n in suite if n.exit_code), 0)
     except ParameterError as err:
         print(f"[{sys.argv[0].rsplit('/', 1)[-1]}] error: {err}", file=sys.stderr)
