@@ -20,7 +20,7 @@ import feed_axis_msgs.msg as fam
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.common import SuiteNode, run_node
-from feed_axis_sim.nodes.qos import status_qos, stream_qos
+from feed_axis_sim.nodes.qos import RECORDER_DEPTH, status_qos, stream_qos
 from feed_axis_sim.params import to_plain
 from feed_axis_sim.sim.machines import topic_types
 
@@ -71,14 +71,16 @@ class Recorder(SuiteNode):
         self.subs = []
         for t, name in topics.items():
             msg_cls = getattr(fam, types[t][0].rsplit("/", 1)[-1])
-            qos = status_qos() if t == "run_status" else stream_qos(self.mode)
+            qos = status_qos() if t == "run_status" else stream_qos(self.mode, RECORDER_DEPTH)
             self.subs.append(self.create_subscription(
                 msg_cls, t, lambda data, name=name: self.on_message(name, data), qos, raw=True))
         self.follow_run_status()
         self.announce_ready_when([], self.subs)
+        self.watch_lockstep_progress("message on the suite's topics")
         self.create_timer(0.02, self.check_end)
 
     def on_message(self, topic: str, data: bytes) -> None:
+        self.progressed()
         sec, nsec = _STAMP.unpack_from(data, 4)
         self.bag.write_cdr(topic, sec * 1_000_000_000 + nsec, data)
 
