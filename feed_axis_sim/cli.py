@@ -170,20 +170,22 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def delay_margin_warning(cfg: RunConfig, remedy: str) -> str | None:
-    """Realtime: the warning when the servo axis's velocity loop is unstable with a command
-    applied one period late, as a realtime suite's round trip across processes often is
-    (docs/ros_cell.md); ``remedy`` says how to set gains with a margin. None: no warning."""
+    """Realtime: the warning when the servo axis's velocity loop is unstable with its command
+    applied in its slot d (``rates.command_delay_ticks``) or one period later (a missed slot
+    holds the last command), docs/ros_cell.md; ``remedy`` says how to set gains with a
+    margin. None: no warning."""
     if cfg.machine != "servo_axis":
         return None
     from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
     from feed_axis_sim.sim.machines import build_machine
-    rho = loop_spectral_radius(build_machine(cfg), 1)
+    machine, d = build_machine(cfg), cfg.rates.command_delay_ticks
+    rho = max(loop_spectral_radius(machine, d), loop_spectral_radius(machine, d + 1))
     if rho < 1.0:
         return None
     g = cfg.sections["controller"]
-    return (f"controller.k_p {g['k_p']:g}, k_i {g['k_i']:g}: the velocity loop is unstable with a command "
-            f"one period late (spectral radius {rho:.3f}), as many are in realtime: expect hunting; "
-            f"gains with a margin: {remedy} (docs/ros_cell.md)")
+    return (f"controller.k_p {g['k_p']:g}, k_i {g['k_i']:g}: the velocity loop is unstable with its command "
+            f"{d} or {d + 1} periods late (rates.command_delay_ticks {d}; spectral radius {rho:.3f}): expect "
+            f"hunting; gains with a margin: {remedy} (docs/ros_cell.md)")
 
 
 def _warn_delay_margin(cfg: RunConfig) -> None:
