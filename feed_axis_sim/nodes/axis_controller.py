@@ -94,13 +94,13 @@ class AxisController(SuiteNode):
         self.alarm_ticks += cmd.drive_state > 0
 
     def respond(self, st: StateSample, now: float) -> None:
-        """Realtime: command k for state k, from the latest setpoint. Missed setpoints are
-        bridged by continuing the last one's motion; a stale setpoint stream (the generator
-        went silent) stops there and holds (SetpointJoin.current_setpoint)."""
+        """Realtime: command k for state k, from setpoint k (the generator runs a sample ahead).
+        A missed setpoint is bridged by continuing the last one's motion; a stale setpoint
+        stream (the generator went silent) stops there and holds (SetpointJoin.setpoint_for)."""
         self.loop.tick()
         if self.join.latest_setpoint is None:
             return
-        self.last_cmd = self.stage.update(self.join.current_setpoint(now), st)
+        self.last_cmd = self.stage.update(self.join.setpoint_for(st), st)
         self.count(self.last_cmd)
         self.pub_cmd.publish(record_to_msg(self.last_cmd, DriveCommand))
         if (self.last_cmd.drive_state > 0) != self.in_alarm:

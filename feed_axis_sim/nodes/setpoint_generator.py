@@ -31,6 +31,9 @@ from feed_axis_sim.sim.records import SetpointSample, StatusSample
 LOOKAHEAD = 32
 #: realtime: how many samples a late timer still publishes (older ones are skipped)
 CATCH_UP = 20
+#: realtime: samples published ahead of their time, as an interpolator hands the drive the
+#: setpoint of the next cycle: the controller has setpoint k when state k comes
+LEAD = 1
 
 
 class SetpointGenerator(SuiteNode):
@@ -76,9 +79,10 @@ class SetpointGenerator(SuiteNode):
         else:
             now = self.loop_time()
             self.t_start = origin if 0.0 < origin <= now else now
-            self.create_timer(1.0 / self.rates.setpoint_hz, self.on_tick)
             if self.cell is not None:
                 self.cell.start()
+            self.on_tick()          # the first samples now: state 0 is on its way already
+            self.create_timer(1.0 / self.rates.setpoint_hz, self.on_tick)
 
     def on_clock(self, msg: Clock) -> None:
         if self.mode != "lockstep" or not self.running:
@@ -106,7 +110,7 @@ class SetpointGenerator(SuiteNode):
         missed, up to CATCH_UP, and skips older ones (the seq gap shows it) rather than
         shifting the profile in time."""
         self.loop.tick()
-        due = min(int((self.loop_time() - self.t_start) * self.rates.setpoint_hz), self.n_sp - 1)
+        due = min(int((self.loop_time() - self.t_start) * self.rates.setpoint_hz) + LEAD, self.n_sp - 1)
         self.j = max(self.j, due - CATCH_UP + 1)
         while self.j <= due:
             sample = self.stage.sample(self.j) if self.cell is None else self.cell.sample(self.j)

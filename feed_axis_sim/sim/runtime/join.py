@@ -15,11 +15,16 @@ class SetpointJoin:
     """Pairs each state with the setpoint the schedule holds at its tick.
 
     Lockstep: state k goes with setpoint k // d_sp, waiting (in order) while that setpoint is
-    still on its way; the two topics are not ordered against each other. Realtime: the latest
-    setpoint, and ``handle_in_realtime`` says whether a state triggers ``handle`` at once (the
-    monitor) or a timer of the node uses :attr:`latest_setpoint` / :attr:`latest_state` (the
+    still on its way; the two topics are not ordered against each other. Realtime: the
+    generator publishes each sample a period ahead (an interpolator hands the drive the
+    setpoint of the next cycle), so state k goes with setpoint k // d_sp at once, and a missing
+    one is bridged from the newest older one (:meth:`setpoint_for`); ``handle_in_realtime``
+    says whether a state triggers ``handle`` at once (the monitor) or the node asks itself (the
     controller).
     """
+
+    #: realtime: how many recent setpoints are kept by seq
+    RECENT = 64
 
     def __init__(self, d_sp: int, lockstep: bool, handle: Callable[[Any, Any], None],
                  handle_in_realtime: bool, setpoint_period: float,
@@ -33,7 +38,9 @@ class SetpointJoin:
         self.latest_state: Any = None
         self.n_done = 0
         self.setpoint_arrival = clock()
+        self.setpoint_period = setpoint_period
         self.grace = 1.5 * setpoint_period     # an on-time sample may come up to a period late
+        self.recent: dict[int, Any] = {}        # realtime: by seq
 
     def add_setpoint(self, sp: Any) -> None:
         if self.lockstep:
@@ -47,6 +54,10 @@ class SetpointJoin:
         if self.lockstep:
             self.setpoints[sp.seq] = sp
             self._drain()
+        else:
+            self.recent[sp.seq] = sp
+            if len(self.recent) > self.RECENT:
+                del self.recent[min(self.recent)]
 
     duplicates = 0
     _last_j = 0         # the setpoint tick of the last paired state
@@ -57,8 +68,26 @@ class SetpointJoin:
             self.pending.append(st)
             self._drain()
         elif self.handle_in_realtime and self.latest_setpoint is not None:
-            self.handle(self.current_setpoint(self.clock()), st)
+            self.handle(self.setpoint_for(st), st)
             self.n_done += 1
+
+    def setpoint_for(self, st: Any) -> Any:
+        """Realtime: the setpoint of state ``st``'s tick; missing, the newest older one continued
+        over the samples in between, stopped beyond STALE_S (a silent generator's stream
+        holds), or the latest by arrival (:meth:`current_setpoint`) when none is older. A
+        setpoint without velocity (a pulse train) holds."""
+        j = st.seq // self.d_sp
+        sp = self.recent.get(j)
+        if sp is not None:
+            return sp
+        older = [s for s in self.recent if s < j]
+        if not older:
+            return self.current_setpoint(self.clock())
+        sp = self.recent[max(older)]
+        if not hasattr(sp, "velocity"):
+            return sp
+        gap = (j - sp.seq) * self.setpoint_period
+        return extrapolate(sp, min(gap, STALE_S), stop=gap > STALE_S)
 
     def current_setpoint(self, now: float) -> Any:
         """Realtime: the latest setpoint, continued over the periods the stream has missed
