@@ -16,7 +16,7 @@ from typing import Any
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
-                                  parse_value, set_by_name)
+                                  parse_value, realtime_profile, set_by_name)
 
 __all__ = ["main", "delay_margin_warning"]
 
@@ -32,8 +32,21 @@ def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
     return out
 
 
+def _param_files(args: argparse.Namespace) -> list[str]:
+    """CONFIG, the machine's realtime profile (launch in realtime, unless --no-realtime-profile)
+    and every --params-file, in the order they apply."""
+    files = [args.config]
+    if hasattr(args, "no_realtime_profile") and not args.no_realtime_profile:
+        mode = args.mode or load_run_config(args.config).clock_mode
+        profile = realtime_profile(args.config) if mode == "realtime" else None
+        if profile is not None:
+            files.append(str(profile))
+    return files + list(args.params_file or [])
+
+
 def _config(args: argparse.Namespace) -> RunConfig:
-    cfg = load_run_config(args.config)
+    files = _param_files(args)
+    cfg = load_run_config(files[0], files[1:])
     sections = cfg.sections
     for name, value in _overrides(args):
         sections = set_by_name(sections, name, value)
@@ -203,7 +216,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if cfg.clock_mode == "realtime":
         _warn_delay_margin(cfg)
     prog = _Progress(not args.json)
-    res = launch(cfg, args.config, record_dir=args.record, run_name=args.name,
+    files = _param_files(args)
+    if len(files) > 1 and not args.json:
+        print(f"parameter files: {' + '.join(files)}", file=sys.stderr)
+    res = launch(cfg, files, record_dir=args.record, run_name=args.name,
                  namespace=args.namespace or "", use_sim_time=args.use_sim_time,
                  overrides=_overrides(args), container=args.container,
                  progress=lambda st: prog(st.get("sim_time_s", 0.0),
@@ -303,6 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--json", action="store_true", help="one JSON object on stdout")
         sp.add_argument("--set", action="append", metavar="NAME=VALUE",
                         help="override a parameter by its dotted name (repeatable)")
+        sp.add_argument("--params-file", action="append", metavar="FILE",
+                        help="a parameter file applied over CONFIG, as a second --params-file in ROS (repeatable)")
         if runs:
             sp.add_argument("--duration", type=float, help="run length [s] (default: one reference cycle)")
             sp.add_argument("--record", metavar="DIR", help="record the run to DIR/<name>/ (rosbag2, MCAP)")
@@ -317,6 +335,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--timeout", type=float, help="stop the run after this many wall seconds")
     sp.add_argument("--container", action="store_true",
                     help="every node composed in one process on one executor (suite_container)")
+    sp.add_argument("--no-realtime-profile", action="store_true",
+                    help="realtime without the machine's realtime profile (config/realtime/<machine>.yaml)")
     sp.add_argument("--use-sim-time", action="store_true",
                     help="realtime on an external /clock (a cell simulator, a bag played with --clock)")
     sp.set_defaults(func=cmd_launch)

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from feed_axis_sim.graph import CONTAINER, RECORDER, nodes_of_run
+from feed_axis_sim.params import realtime_profile
 
 __all__ = ["suite_launch_description", "suite_processes", "gain_warning", "on_node_exit", "NodeFailed", "PACKAGE"]
 
@@ -51,6 +52,9 @@ def _arguments(config_file: str) -> list[tuple[str, Any, str, list[str] | None]]
          "name of the bag; a bag of that name that exists already is refused (the recorder exits 3)", None),
         ("container", "false", "true: every node in one process and one executor (suite_container); "
          "false: a process per node", _BOOL),
+        ("realtime_profile", "auto", "realtime only: a parameter file applied over params_file; auto: the "
+         "package's config/realtime/<machine>.yaml (the rates and gains a realtime run holds on a small "
+         "machine), '' for none", None),
     ]
 
 
@@ -73,13 +77,24 @@ def suite_processes(context: Any) -> list:
            "use_sim_time": arg["use_sim_time"] == "true", "record": record}
     # strings as given: launch_ros reads a plain string value as YAML (run_name:=20250101 an int)
     bag = {k: ParameterValue(arg[k], value_type=str) for k in ("record_dir", "run_name")}
+    files = [arg["params_file"], *_realtime_profile(arg)]
     if arg["container"] == "true":
         # no node name: a name given to a process renames every node in it
         return [Node(package=PACKAGE, executable=CONTAINER, namespace=arg["namespace"], output="screen",
-                     parameters=[arg["params_file"], {**run, **bag}])]
+                     parameters=[*files, {**run, **bag}])]
     return [Node(package=PACKAGE, executable=n, name=n, namespace=arg["namespace"], output="screen",
-                 parameters=[arg["params_file"], {**run, **bag} if n == RECORDER else run])
+                 parameters=[*files, {**run, **bag} if n == RECORDER else run])
             for n in nodes_of_run(record)]
+
+
+def _realtime_profile(arg: dict[str, str]) -> list[str]:
+    """The realtime profile to apply over params_file: none in lockstep."""
+    if arg["clock_mode"] != "realtime" or not arg["realtime_profile"]:
+        return []
+    if arg["realtime_profile"] != "auto":
+        return [arg["realtime_profile"]]
+    profile = realtime_profile(arg["params_file"])
+    return [str(profile)] if profile is not None else []
 
 
 def gain_warning(context: Any) -> list:
@@ -92,7 +107,7 @@ def gain_warning(context: Any) -> list:
     if arg["clock_mode"] != "realtime":
         return []
     try:
-        cfg = load_run_config(arg["params_file"])
+        cfg = load_run_config(arg["params_file"], _realtime_profile(arg))
     except ParameterError:
         return []          # every node refuses the file with one line and exits 2: the launch stops
     warning = delay_margin_warning(cfg, _GAIN_REMEDY)

@@ -111,11 +111,12 @@ def _stall_message(procs: dict[str, subprocess.Popen], status: dict, age: float)
             "The run was stopped.")
 
 
-def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_name: str | None = None,
+def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | None = None, run_name: str | None = None,
            namespace: str = "", progress: Callable[[dict], None] | None = None,
            timeout: float | None = None, use_sim_time: bool = False,
            overrides: Sequence[tuple[str, Any]] = (), container: bool = False) -> LaunchResult:
-    """Start the suite's nodes on ``param_file``; ``overrides`` (dotted name, value) go to every
+    """Start the suite's nodes on ``param_files`` (each applied over the ones before, as
+    repeated ``--params-file``); ``overrides`` (dotted name, value) go to every
     node after the file (``-p name:=value``), as ``--set`` does for ``simulate``. ``cfg`` is
     the configuration they make, validated by the caller. ``container``: every node composed
     in one process (:mod:`feed_axis_sim.nodes.suite_container`) instead of a process each."""
@@ -129,7 +130,7 @@ def launch(cfg: RunConfig, param_file: str, record_dir: str | None = None, run_n
     nodes = list(nodes_of_run(bool(record_dir)))
     run_name = run_name or time.strftime(f"{cfg.machine}_%Y%m%d_%H%M%S")
     base = [
-        "--ros-args", "--params-file", str(param_file),
+        "--ros-args", *(a for f in param_files for a in ("--params-file", str(f))),
         "-p", f"clock_mode:={cfg.clock_mode}", "-p", f"duration:={machine.duration!r}",
         "-p", f"status_file:={status_file}", "-p", f"record:={'true' if record_dir else 'false'}",
     ]

@@ -29,7 +29,7 @@ import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
@@ -50,6 +50,8 @@ __all__ = [
     "RecordingParams",
     "parse_run_config",
     "load_run_config",
+    "merge",
+    "realtime_profile",
     "runtime_parameters",
     "SchemaEntry",
     "parameter_schema",
@@ -470,8 +472,28 @@ def parse_run_config(mapping: Mapping[str, Any], source: str = "") -> RunConfig:
                      source=source)
 
 
-def load_run_config(path: str | Path) -> RunConfig:
-    return parse_run_config(load_parameter_file(path), str(path))
+def merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``over`` applied to ``base``, nested mapping by mapping, as rcl applies a second
+    ``--params-file`` over the first (a value of ``over`` replaces one of ``base``)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
+def realtime_profile(path: str | Path) -> Path | None:
+    """The machine's realtime profile beside its parameter file, ``realtime/<file name>``:
+    the rates and gains its realtime run holds on a small machine (None: it has none)."""
+    p = Path(path).parent / "realtime" / Path(path).name
+    return p if p.is_file() else None
+
+
+def load_run_config(path: str | Path, overlays: Sequence[str | Path] = ()) -> RunConfig:
+    """The run configuration of a parameter file and the files applied over it, in order."""
+    mapping = load_parameter_file(path)
+    for o in overlays:
+        mapping = merge(mapping, load_parameter_file(o))
+    return parse_run_config(mapping, " + ".join(str(p) for p in (path, *overlays)))
 
 
 def set_by_name(mapping: Mapping[str, Any], name: str, value: Any) -> dict[str, Any]:

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.py"))
 BOOL = ["true", "false"]
 ARGUMENTS = {"params_file", "clock_mode", "duration", "namespace", "use_sim_time", "record", "record_dir",
-             "run_name", "container"}
+             "run_name", "container", "realtime_profile"}
 
 
 # --- stand-ins: the attributes and methods of the real classes that the tests use ---
@@ -245,7 +245,7 @@ def test_container_true_starts_every_node_in_one_suite_container(record, api):
     (node,) = nodes
     # no node name: it would rename every node of the process
     assert (node["package"], node["executable"], node["name"]) == ("feed_axis_sim", CONTAINER, None)
-    params_file, over = node["parameters"]
+    params_file, *_, over = node["parameters"]       # realtime: the profile in between
     assert params_file == context.launch_configurations["params_file"]
     # `record` goes to every node: the container composes a recorder, the plant waits for it
     assert over == {"clock_mode": "realtime", "duration": 0.0, "use_sim_time": True, "record_dir": "bags",
@@ -264,10 +264,27 @@ def test_a_duration_that_is_no_number_is_refused_with_its_name(api):
 
 def test_realtime_logs_the_launchers_gain_warning(api):
     path = ROOT / "launch/servo_axis.launch.py"
-    _, _, logs = _run(api, path, clock_mode="realtime")
-    assert len(logs) == 1 and "unstable with a command one period late (spectral radius 1.171)" in logs[0]
+    # without the realtime profile, the 1 kHz file's velocity loop has no margin for a late command
+    _, _, logs = _run(api, path, clock_mode="realtime", realtime_profile="")
+    assert len(logs) == 1 and "unstable with its command 0 or 1 periods late" in logs[0]
     assert "params_file:=" in logs[0]
     assert _run(api, path)[2] == []             # lockstep: no warning
+    assert _run(api, path, clock_mode="realtime")[2] == []     # the profile's gains have the margin
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_realtime_applies_the_machines_realtime_profile_over_the_parameter_file(path, api):
+    context, nodes, _ = _run(api, path, clock_mode="realtime")
+    profile = ROOT / "config/realtime" / f"{_machine(path)}.yaml"
+    files = [p for p in nodes[0]["parameters"] if isinstance(p, str)]
+    assert files[0] == context.launch_configurations["params_file"]
+    if profile.is_file():
+        assert [Path(f).parts[-4:] for f in files[1:]] == [("feed_axis_sim", "config", "realtime", profile.name)]
+    else:
+        assert files[1:] == []
+    # lockstep: the parameter file alone
+    _, nodes, _ = _run(api, path)
+    assert [p for p in nodes[0]["parameters"] if isinstance(p, str)] == files[:1]
 
 
 class _Exited:

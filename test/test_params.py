@@ -11,6 +11,8 @@ import pytest
 from feed_axis_sim.params import ParameterError, load_parameter_file, load_run_config, load_yaml
 from feed_axis_sim.sim.machines import build_machine
 
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
 
 def test_plain_exponents_read_as_floats_as_rcl_reads_them():
     # PyYAML alone reads 1e-5 and 3.0e8 as strings (YAML 1.1); rcl reads doubles
@@ -135,3 +137,29 @@ def test_the_schema_walk_gives_type_spec_and_runtime_flag():
     assert s["setpoint.waypoints"].check("setpoint.waypoints", [0.8, 1]) == (0.8, 1.0)
     with pytest.raises(ParameterError, match="must be > 0 ohm"):
         s["plant.motor.R"].check("plant.motor.R", 0.0)
+
+
+def test_a_parameter_file_applied_over_another_replaces_values_mapping_by_mapping(tmp_path):
+    from feed_axis_sim.params import load_run_config, merge
+    assert merge({"a": {"b": 1, "c": 2}, "d": 3}, {"a": {"c": 5}}) == {"a": {"b": 1, "c": 5}, "d": 3}
+    over = tmp_path / "over.yaml"
+    over.write_text("/**:\n  ros__parameters:\n    controller:\n      k_p: 2.5\n")
+    cfg = load_run_config(CONFIG / "servo_axis.yaml", [over])
+    assert cfg.sections["controller"]["k_p"] == 2.5 and cfg.sections["controller"]["k_i"] == 400.0
+    assert cfg.source.endswith("over.yaml")
+
+
+def test_the_servo_axis_realtime_profile_is_found_beside_its_file_and_keeps_a_delay_margin():
+    from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
+    from feed_axis_sim.params import load_run_config, realtime_profile
+    from feed_axis_sim.sim.machines import build_machine
+    base = CONFIG / "servo_axis.yaml"
+    profile = realtime_profile(base)
+    assert profile == CONFIG / "realtime" / "servo_axis.yaml"
+    cfg = load_run_config(base, [profile])
+    d = cfg.rates.command_delay_ticks
+    assert cfg.rates.control_hz == 250 and d == 1 and cfg.rates.plant_step == pytest.approx(1e-4)
+    m = build_machine(cfg)
+    # its command slot and one missed slot: stable with margin (the values its comments cite)
+    assert loop_spectral_radius(m, d) == pytest.approx(0.913, abs=1e-3)
+    assert loop_spectral_radius(m, d + 1) == pytest.approx(0.974, abs=1e-3)

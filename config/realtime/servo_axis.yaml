@@ -1,0 +1,24 @@
+# Realtime profile of the servo axis: applied over ../servo_axis.yaml when the suite runs on
+# the wall clock (feed-axis-sim launch --mode realtime; ros2 launch ... clock_mode:=realtime),
+# as a second --params-file. The suite's nodes cost about 2.4 ms of one core per control
+# period in rclpy (docs/performance.md), so a 1 kHz loop does not hold on a 2-core machine;
+# a 4 ms cycle does, with the plant still stepping at 0.1 ms.
+/**:
+  ros__parameters:
+    rates:
+      base_tick_hz: 250         # [Hz] the position-control cycle on the fieldbus: 4 ms, as a CNC's IPO/position cycle
+      control_hz: 250           # [Hz]
+      setpoint_hz: 250          # [Hz]
+      monitor_hz: 250           # [Hz]
+      clock_hz: 50              # [Hz] divides the 250 Hz base tick
+      joint_states_hz: 50       # [Hz]
+      plant_substeps: 40        # h = 0.1 ms, the plant step of the 1 kHz file
+      command_delay_ticks: 1    # [periods] the drive's transport delay: the command of state k acts over period k + 1 (4 ms of round trip)
+      command_watchdog_ticks: 25   # [periods] 100 ms of missed slots in a row: safe state (an EtherCAT SM watchdog's default)
+    controller:
+      # The velocity loop tuned for a 4 ms cycle and one period of transport delay: spectral
+      # radius 0.913 at d = 1 and 0.974 at d = 2 (a missed slot), analysis.servo_studies.loop_spectral_radius
+      k_p: 0.7                  # [V s/rad]
+      k_i: 40.0                 # [V/rad]
+    limits:
+      following_error_limit: 3.0e-3   # [m] contour monitoring: the loop's lag at rapid is 1.5 mm here (batch run of this profile)
