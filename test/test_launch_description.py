@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
 from feed_axis_sim.graph import CONTAINER, NODES
 from feed_axis_sim.launch_description import NodeFailed, on_node_exit
