@@ -221,10 +221,15 @@ class CellInterfaces:
         text = f"{what} refused: {why}"
         self.node.warn_once(text if once else None, text)
 
+    #: why an input is refused while the drive is in alarm (move_axes, joint_trajectory, commands, START)
+    IN_ALARM = "the drive is in alarm (see /diagnostics): run_control RESET first"
+
     def on_trajectory(self, msg) -> None:
         node = self.node
         if not node.running:
             return self.refuse("joint_trajectory", "the run has not started")
+        if self.drive_state:
+            return self.refuse("joint_trajectory", self.IN_ALARM)
         t_now = node.now()
         try:
             T, P, V, A = trajectory_arrays(msg, self.joint_names, self.mux.last[0])
@@ -247,6 +252,8 @@ class CellInterfaces:
         node = self.node
         if not node.running:
             return self.refuse("command", "the run has not started", once=True)
+        if self.drive_state:
+            return self.refuse("command", self.IN_ALARM, once=True)
         try:
             x = command_positions(msg, self.joint_names, self.mux.last[0])
             stamp = to_seconds(msg.header.stamp)
@@ -288,6 +295,11 @@ class CellInterfaces:
             response.success, response.message = False, f"unknown action {request.action} (START 0, STOP 1, RESET 2)"
             return response
         name, fn = kinds[request.action]
+        if name == "START" and self.drive_state:
+            # the drive acknowledges its alarm only once the setpoint stands within the
+            # contour limit of the axis: a cycle started before would trip it again
+            response.success, response.message = False, self.IN_ALARM
+            return response
         if name == "RESET" and self.drive_state:
             # a drive alarm: the CNC's reset takes the setpoint over where the axes stand, and
             # the controller acknowledges the alarm once they stand there
@@ -314,7 +326,7 @@ class CellInterfaces:
             if not node.running:
                 raise TrajectoryError("the run has not started")
             if self.drive_state:
-                raise TrajectoryError("the drive is in alarm (see /diagnostics): run_control RESET first")
+                raise TrajectoryError(self.IN_ALARM)
             idx = joint_index(list(g.axis_names), self.joint_names, self.axes)
             if len(g.target_position) != len(idx):
                 raise TrajectoryError(f"{len(g.target_position)} targets for {len(idx)} axes")

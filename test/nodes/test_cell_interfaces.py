@@ -313,12 +313,29 @@ def test_reset_acknowledges_a_drive_alarm_at_the_actual_position(servo):
     handle, _ = _goal(servo, 0.3, 0.1)
     res = servo.wait(handle.get_result_async())
     assert not res.result.success and "RESET first" in res.result.message
+    # every other input says the same while the drive is in alarm: a trajectory, START
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    traj = JointTrajectory(joint_names=["x"], points=[JointTrajectoryPoint(
+        positions=[0.3], time_from_start=Duration(sec=0, nanosec=500_000_000))])
+    servo.pub_traj.publish(traj)
+    assert servo.spin(until=_warned(servo, "joint_trajectory refused: the drive is in alarm"), timeout=5)
+    start = servo.RunControl.Request(action=servo.RunControl.Request.START)
+    resp = servo.wait(servo.run_control.call_async(start))
+    assert not resp.success and "RESET first" in resp.message, resp.message
     req = servo.RunControl.Request(action=servo.RunControl.Request.RESET)
     resp = servo.wait(servo.run_control.call_async(req))
     assert resp.success and "actual position" in resp.message, resp.message
-    resp = servo.wait(servo.run_control.call_async(servo.RunControl.Request(action=servo.RunControl.Request.START)))
-    assert resp.success
     x0 = servo.at_rest()
+    deadline = time.monotonic() + 10
+    while True:                     # START once the alarm is acknowledged: it does not trip again
+        resp = servo.wait(servo.run_control.call_async(start))
+        if resp.success or time.monotonic() > deadline:
+            break
+        servo.spin(0.1)
+    assert resp.success, resp.message
+    assert servo.at_rest() == pytest.approx(x0, abs=50e-6)
+    assert servo.wait(servo.run_control.call_async(start)).success     # and stays acknowledged
     deadline = time.monotonic() + 10
     while True:                     # the alarm clears within a tick of the takeover
         handle, _ = _goal(servo, x0 + 0.01, 0.05)
