@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
@@ -403,21 +404,21 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ParameterError as err:
         print(f"feed-axis-sim: error: {err}", file=sys.stderr)
-        return 2
+        return exit_codes.PARAMETER
     except BagError as err:
         print(f"feed-axis-sim: error: {err}", file=sys.stderr)
-        return 3
+        return exit_codes.BAG
     except DivergenceError as err:
         print(f"feed-axis-sim: error: the simulation diverged: {err}", file=sys.stderr)
-        return 4
+        return exit_codes.DIVERGED
     except KeyboardInterrupt:
         print("feed-axis-sim: interrupted", file=sys.stderr)
-        return 130
+        return exit_codes.INTERRUPTED
     except Exception as err:  # noqa: BLE001 - the launcher's failures are reported, not raised
         from feed_axis_sim.launcher import LaunchError
         if isinstance(err, LaunchError):
             print(f"feed-axis-sim: error: {err}", file=sys.stderr)
-            return 1
+            return err.code
         raise
 
 

@@ -20,6 +20,7 @@ from typing import Any, Callable, Sequence
 
 import yaml
 
+from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.writer import check_record_dir
 from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, nodes_of_run
 from feed_axis_sim.params import RunConfig
@@ -45,7 +46,13 @@ TEARDOWN_S = 5.0
 
 
 class LaunchError(RuntimeError):
-    """A node failed; the message names it and quotes the end of its log."""
+    """A node failed; the message names it and quotes the end of its log. ``code``: the exit
+    status of ``feed-axis-sim launch`` (the node's own 2, 3 or 4; else 1)."""
+
+    def __init__(self, message: str, node_code: int | None = None) -> None:
+        super().__init__(message)
+        passed = (exit_codes.PARAMETER, exit_codes.BAG, exit_codes.DIVERGED)
+        self.code = node_code if node_code in passed else exit_codes.FAILED
 
 
 @dataclass
@@ -208,7 +215,7 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
                     time.sleep(DEATH_GRACE_S)
                 stop_all()
                 raise LaunchError(f"node '{n}' exited with code {codes[n]}; the run was stopped.\n"
-                                  f"  end of its log ({logs[n]}):\n{_tail(logs[n])}")
+                                  f"  end of its log ({logs[n]}):\n{_tail(logs[n])}", codes[n])
             if status_file.exists():
                 try:
                     status = json.loads(status_file.read_text())

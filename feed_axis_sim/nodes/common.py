@@ -29,6 +29,7 @@ from feed_axis_sim.params import ParameterError, RunConfig, parse_run_config, un
 from feed_axis_sim.sim.inputs import SequenceCheck
 from feed_axis_sim.sim.machines import Machine, build_machine
 from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim import exit_codes
 from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
 from feed_axis_sim.sim.runtime import FUTURE_S
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
@@ -207,7 +208,7 @@ class SuiteNode(SuiteParameters, Node):
         self.get_logger().error(text)
         self.faults.append(text)
         self.publish_status(StatusSample.FAULT, text)
-        self.finish(1)
+        self.finish(exit_codes.FAILED)
 
     def watch_lockstep_progress(self, what: str) -> None:
         """Lockstep: once the run has started, stop (exit 1) when ``what`` (the input this
@@ -381,7 +382,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         code = next((n.exit_code for n in suite if n.exit_code), 0)
     except ParameterError as err:
         print(f"[{sys.argv[0].rsplit('/', 1)[-1]}] error: {err}", file=sys.stderr)
-        code = 2
+        code = exit_codes.PARAMETER
     except (ExternalShutdownException, KeyboardInterrupt):
         code = 0
     finally:

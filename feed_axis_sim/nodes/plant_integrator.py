@@ -23,6 +23,7 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from feed_axis_sim import exit_codes
 from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.common import SuiteNode, run_node
@@ -180,7 +181,7 @@ class PlantIntegrator(SuiteNode):
         except DivergenceError as err:
             self.get_logger().error(str(err))
             self.publish_status(StatusSample.FAULT, str(err))
-            self.done(3)
+            self.done(exit_codes.DIVERGED)
             return False
         self.u = np.asarray(cmd.voltage, dtype=float)
         self.k += 1

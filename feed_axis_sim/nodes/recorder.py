@@ -18,6 +18,7 @@ from pathlib import Path
 import feed_axis_msgs.msg as fam
 
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.common import SuiteNode, run_node
 from feed_axis_sim.nodes.qos import RECORDER_DEPTH, status_qos, stream_qos
@@ -103,7 +104,7 @@ class Recorder(SuiteNode):
                 missing = {t: n - self.bag.counts[t] for t, n in self.expected.items()
                            if self.bag.counts[t] < n}
                 self.get_logger().error(f"bag {self.path} is missing messages: {missing}")
-                self.finish(4)
+                self.finish(exit_codes.BAG)
             else:
                 self.finish(0)
 
