@@ -13,6 +13,7 @@ demo: setup
 	@$(ENV) $(PY) -m feed_axis_sim.cli launch config/servo_axis.yaml --mode lockstep --record bags
 
 test: setup
+	@$(VENV)/bin/ruff check -q feed_axis_sim test bench launch
 	@$(ENV) $(PY) -m pytest -q test
 
 test-all: setup

@@ -183,7 +183,7 @@ def main() -> int:
         if not args.keep:
             shutil.rmtree(bag)
     if len(rows) > 1:
-        (m0, n0, a0, _), (m1, n1, a1, _) = rows[0], rows[-1]
+        (_, n0, a0, _), (_, n1, a1, _) = rows[0], rows[-1]
         print(f"memory growth: {a1['peak_rss_mb'] - a0['peak_rss_mb']:+.1f} MB for {n1 / n0:.1f}x the messages")
     m, n, a, raw = rows[-1]
     hour = 3.6e6 * 4

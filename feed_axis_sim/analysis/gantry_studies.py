@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import least_squares, linear_sum_assignment
 
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-from feed_axis_sim.models.gantry import (TABLE2_POSITIONS, TABLE2_SIM_HZ, TABLE2_TEST_HZ, GantryParams,
+from feed_axis_sim.models.gantry import (TABLE2_POSITIONS, TABLE2_TEST_HZ, GantryParams,
                                          modes, simulate_prescribed, tcp_frf)
 from feed_axis_sim.models.gantry_dynamics import GantryStructure
 

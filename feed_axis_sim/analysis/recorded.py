@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 
 from feed_axis_sim.bag.errors import BagError
-from feed_axis_sim.bag.reader import ReadState as _ReadState, iter_mcap_raw, mcap_file as _mcap_file
+from feed_axis_sim.bag.reader import ReadState as _ReadState, iter_mcap_raw
 
 __all__ = ["Analysis", "RunInfo", "analyze", "analyze_run", "analyze_records", "compare",
            "format_analysis", "format_comparison", "json_safe",

@@ -48,7 +48,6 @@ def modal_analysis(params: BallScrewAxisParams, x2: float | None = None) -> Moda
     x2 = plant.x2_mid if x2 is None else x2
     f, phi = plant.natural_frequencies(x2)
     D = spring_deformation_matrix(params.h)
-    k = params.stiffnesses(x2)
     # a rotation and a translation are compared through their spring forces' work: the
     # deformation of a torsional spring is expressed at the slide as h * Δθ (the paper's Fig. 9
     # compares all five on one axis)

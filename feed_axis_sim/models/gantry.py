@@ -45,7 +45,7 @@ import scipy.linalg
 
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.models.base import DivergenceError, DriveSignals
-from feed_axis_sim.models.gantry_dynamics import G_NAMES, GRAVITY, Q_NAMES, GantryStructure
+from feed_axis_sim.models.gantry_dynamics import G_NAMES, Q_NAMES, GantryStructure
 from feed_axis_sim.models.hertz_contact import GuideParams
 from feed_axis_sim.params import build, spec
 

@@ -249,7 +249,7 @@ class StepperStage:
 
     def __init__(self, params: StepperStageParams | None = None) -> None:
         self.params = params = params if params is not None else StepperStageParams()
-        m, c, s, n = params.motor, params.coupling, params.screw, params.nut
+        m, n = params.motor, params.nut
         le, sf, nf = params.lead_error, params.screw_friction, params.nut_friction
         self._L = m.L
         self._Ke = m.K_e

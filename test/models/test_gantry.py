@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from feed_axis_sim.control.cascade import CascadeController
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-from feed_axis_sim.models.gantry import (TABLE2_POSITIONS, TABLE2_TEST_HZ, BodyParams, GantryConfig,
+from feed_axis_sim.models.gantry import (BodyParams, GantryConfig,
                                          GantryParams, GantryPlant, GeometryParams, modes, phi_functions)
 from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
 from feed_axis_sim.params import load_parameter_file
