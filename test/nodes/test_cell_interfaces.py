@@ -19,7 +19,7 @@ TOL = 10e-6                 # [m] the generator's default position_tolerance
 
 def _launch(config: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(config),
-                             "--mode", "realtime", "--duration", "120", *extra],
+                             "--mode", "realtime", "--container", "--duration", "120", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -119,23 +119,24 @@ class Client:
 @pytest.fixture(scope="module")
 def quiet_config(servo_config_path, tmp_path_factory) -> Path:
     """servo_axis.yaml without the cycle's moves: the axis stands at mid-stroke until the cell
-    moves it. These tests are about the interfaces, not the contour monitoring or the drive's
-    tuning, on a realtime suite whose state -> command round trip across processes often
-    takes one to three periods (the plant's command_delay). The shipped velocity loop has no
-    margin for that (test_the_shipped_velocity_loop_has_no_margin_for_a_period_of_transport_
-    delay: it hunts at standstill); k_p 1.5, k_i 100 keep one for 0 to 4 periods. And a node
-    of a loaded machine can stall for tens of ms: the 2 mm following-error alarm would latch
-    for the rest of the run, so its limit is 20 mm here."""
-    text = servo_config_path.read_text()
-    edits = {"waypoints: [0.8, 0.4]": "waypoints: [0.4]",
-             "following_error_limit: 2.0e-3": "following_error_limit: 2.0e-2",
-             "k_p: 6.0 ": "k_p: 1.5 ", "k_i: 400.0 ": "k_i: 100.0 "}
-    for old, new in edits.items():
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    path = tmp_path_factory.mktemp("cell") / "servo_axis.yaml"
-    path.write_text(text)
-    return path
+    moves it, run on the machine's realtime profile (copied beside it: 4 ms cycle, a command
+    slot of one period, gains stable at d and d + 1), composed in one process. These tests
+    are about the interfaces, not the contour monitoring: a node of a loaded machine can stall
+    for tens of ms, and the following-error alarm would latch for the rest of the run, so its
+    limit is 20 mm here."""
+    edits = {"waypoints: [0.8, 0.4]": "waypoints: [0.4]"}
+    profile_edits = {"following_error_limit: 3.0e-3": "following_error_limit: 2.0e-2"}
+    folder = tmp_path_factory.mktemp("cell")
+    (folder / "realtime").mkdir()
+    for src, dst, changes in ((servo_config_path, folder / "servo_axis.yaml", edits),
+                              (servo_config_path.parent / "realtime/servo_axis.yaml",
+                               folder / "realtime/servo_axis.yaml", profile_edits)):
+        text = src.read_text()
+        for old, new in changes.items():
+            assert text.count(old) == 1, old
+            text = text.replace(old, new)
+        dst.write_text(text)
+    return folder / "servo_axis.yaml"
 
 
 @pytest.fixture(scope="module")

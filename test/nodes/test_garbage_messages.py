@@ -24,7 +24,7 @@ FUZZ_FRAME = "fuzz"
 WILD = [math.nan, math.inf, -math.inf, 1e308, -1e308, 0.4, 1e-320]
 
 
-def _garbage(rng: random.Random, k: int):
+def _garbage(rng: random.Random, k: int, period_ns: int):
     """(topic, message) number k: a cycle over the kinds of malformed message."""
     import feed_axis_msgs.msg as fam
     v = lambda: rng.choice(WILD)                        # noqa: E731
@@ -57,8 +57,8 @@ def _garbage(rng: random.Random, k: int):
     else:
         m = fam.DriveCommand()
     m.header.frame_id = FUZZ_FRAME
-    # mostly the stamp of its seq at 1 kHz (as the suite stamps), so that the other checks see it
-    ns = seq * 1_000_000
+    # mostly the stamp of its seq at the run's rate (as the suite stamps), so that the other checks see it
+    ns = seq * period_ns
     stamp = divmod(ns, 1_000_000_000) if ns < 2**31 * 10**9 and k % 5 else rng.choice([(0, 7), (2**31 - 1, 5)])
     m.header.stamp.sec, m.header.stamp.nanosec = stamp
     m.seq = seq
@@ -89,6 +89,11 @@ def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_
     proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
                              "--mode", "realtime", "--duration", "7", "--record", str(tmp_path), "--name", "fz",
                              "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the realtime run's rate: the shipped file with its realtime profile
+    from feed_axis_sim.params import load_run_config, realtime_profile
+    rates = load_run_config(servo_config_path, [realtime_profile(servo_config_path)]).rates
+    assert rates.setpoint_hz == rates.control_hz
+    period_ns = 1_000_000_000 // rates.control_hz
     rejected: dict[str, dict[str, str]] = {}
     sent = {"setpoint": 0, "state": 0, "command": 0}
     rclpy.init()
@@ -113,7 +118,7 @@ def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_
         rng, k = random.Random(8), 0
         t_end = time.monotonic() + 3.0
         while time.monotonic() < t_end:           # ~200 garbage messages a second
-            topic, msg = _garbage(rng, k)
+            topic, msg = _garbage(rng, k, period_ns)
             pubs[topic].publish(msg)
             sent[topic] += 1
             k += 1

@@ -29,9 +29,8 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
                           "--mode", "realtime", "--duration", "2.0", "--record", str(tmp_path),
                           "--name", "rt", "--json"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    # a velocity loop without margin for a command in its slot or one period later: said up front
-    assert "unstable with its command 0 or 1 periods late (rates.command_delay_ticks 0; spectral radius 1.171)" \
-        in out.stderr
+    # the realtime profile's velocity loop has its margin: no warning (test_cli_warnings below)
+    assert "unstable" not in out.stderr
     s = json.loads(out.stdout)
     assert s["mode"] == "realtime"
     # simulated time is wall time: the stepping took the run's duration
@@ -61,7 +60,7 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     from feed_axis_sim.bag.reader import read_run
     run = read_run(s["bag"])
     seq = [m.seq for m in run.messages["state"]]
-    assert seq == sorted(set(seq)) and seq[-1] > 1000 and len(seq) > 10
+    assert seq == sorted(set(seq)) and seq[-1] > 0.5 * s["sim_time_s"] * s["control_rate_hz"] and len(seq) > 10
 
 
 def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config_path):
@@ -74,11 +73,11 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
     from feed_axis_sim.analysis.recorded import analyze, iter_bag
     out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
                           "--mode", "realtime", "--duration", "3.0", "--record", str(tmp_path), "--name", "rt",
-                          "--set", "controller.k_p=1.5", "--set", "controller.k_i=100",
                           "--set", "setpoint.v_max=0.1", "--set", "limits.following_error_limit=0.02",
                           "--json"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    bag = json.loads(out.stdout)["bag"]
+    s = json.loads(out.stdout)
+    bag = s["bag"]
     sp, fe_ctrl, fb, origin = {}, {}, {}, []
     for topic, stamp, m in iter_bag(bag):
         if topic == "/setpoint":
@@ -95,7 +94,7 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
     # hears RUNNING more than CATCH_UP periods late skips the samples already past (a CI run
     # started at seq 9), as any late timer does
     setpoints = analyze(bag)["messages"]["/setpoint"]
-    assert setpoints["foreign"] == 0 and setpoints["received"] > 1000, setpoints
+    assert setpoints["foreign"] == 0 and setpoints["received"] > 0.5 * 3.0 * s["control_rate_hz"], setpoints
     t_sp = np.array(sorted(sp))
     diff = []
     for t, x in fb.items():
@@ -105,9 +104,21 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
         x_set, v = sp[t_sp[i]]
         if abs(v) > 0.09:                                       # at the 0.1 m/s cruise
             diff.append(abs((x_set - x) - fe_ctrl[t]))
-    assert len(diff) > 200
+    assert len(diff) > 50
     same = float(np.mean(np.array(diff) < 1e-9))
     print(f"\ncruise: the controller paired state k with setpoint k in {100 * same:.1f} % of {len(diff)} ticks, "
           f"median |difference| {np.median(diff) * 1e6:.1f} um")
     # how often the controller has setpoint k when it answers state k is a race between the
     # two streams that the machine's load decides: printed, not asserted
+
+
+def test_launch_warns_of_a_velocity_loop_without_margin_at_its_command_slot(servo_config_path):
+    """The 1 kHz file's loop (tuned for the paper's d = 0) has none for one period late; the
+    realtime profile's has it at d and d + 1 (no DDS: the warning is computed before launch)."""
+    from feed_axis_sim.cli import delay_margin_warning
+    from feed_axis_sim.params import load_run_config, realtime_profile
+    bare = load_run_config(servo_config_path)
+    text = delay_margin_warning(bare, "REMEDY")
+    assert "unstable with its command 0 or 1 periods late (rates.command_delay_ticks 0; spectral radius 1.171)" \
+        in text and "REMEDY" in text
+    assert delay_margin_warning(load_run_config(servo_config_path, [realtime_profile(servo_config_path)]), "") is None
