@@ -203,7 +203,7 @@ def delay_margin_warning(cfg: RunConfig, remedy: str) -> str | None:
 
 
 def _warn_delay_margin(cfg: RunConfig) -> None:
-    warning = delay_margin_warning(cfg, "--set controller.k_p=1.5 --set controller.k_i=100")
+    warning = delay_margin_warning(cfg, "the machine's realtime profile, --params-file config/realtime/servo_axis.yaml")
     if warning:
         print(f"feed-axis-sim: warning: {warning}", file=sys.stderr)
 

@@ -23,8 +23,8 @@ __all__ = ["suite_launch_description", "suite_processes", "gain_warning", "on_no
 
 PACKAGE = "feed_axis_sim"
 _BOOL = ["true", "false"]
-#: what the gain warning suggests to a ros2 launch user (the launcher's says --set ...)
-_GAIN_REMEDY = "params_file:=<a copy of the parameter file with controller.k_p 1.5, k_i 100>"
+#: what the gain warning suggests to a ros2 launch user
+_GAIN_REMEDY = "realtime_profile:=auto (the package's config/realtime/servo_axis.yaml)"
 
 
 class NodeFailed(RuntimeError):

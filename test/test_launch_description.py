@@ -266,7 +266,7 @@ def test_realtime_logs_the_launchers_gain_warning(api):
     # without the realtime profile, the 1 kHz file's velocity loop has no margin for a late command
     _, _, logs = _run(api, path, clock_mode="realtime", realtime_profile="")
     assert len(logs) == 1 and "unstable with its command 0 or 1 periods late" in logs[0]
-    assert "params_file:=" in logs[0]
+    assert "realtime_profile:=auto" in logs[0]
     assert _run(api, path)[2] == []             # lockstep: no warning
     assert _run(api, path, clock_mode="realtime")[2] == []     # the profile's gains have the margin
 

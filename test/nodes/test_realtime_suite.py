@@ -27,6 +27,7 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     cfg.write_text(servo_config_path.read_text().replace("realtime_priority: 0 ", "realtime_priority: 50"))
     out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(cfg),
                           "--mode", "realtime", "--duration", "2.0", "--record", str(tmp_path),
+                          "--params-file", str(servo_config_path.parent / "realtime/servo_axis.yaml"),
                           "--name", "rt", "--json"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     # the realtime profile's velocity loop has its margin: no warning (test_cli_warnings below)
