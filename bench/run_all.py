@@ -100,31 +100,40 @@ def bench_lockstep(smoke: bool) -> None:
     print("lockstep_cpu_share: " + ", ".join(f"{n} {v:.2f}" for n, v in shares.items()), flush=True)
 
 
+def _cores(s: dict) -> float:
+    """CPU of every node process during the run over its wall time: one process's share when
+    composed (each node reports its process's time), the sum otherwise."""
+    runs = [r["cpu_run_s"] for n, r in s["nodes"].items() if "cpu_run_s" in r]
+    composed = "suite_container" in s["nodes"]
+    return (max(runs) if composed else sum(runs)) / s["wall_time_s"]
+
+
 def bench_realtime(smoke: bool) -> None:
-    """60 s at 1 kHz, at normal priority and with the critical path SCHED_FIFO 50
-    (ros.realtime_priority); the baseline is the period."""
+    """60 s of the servo axis's realtime profile (config/realtime/servo_axis.yaml), recorded,
+    one process per node and composed (suite_container), side by side; the baseline of the
+    loop period is the period itself."""
     duration = 5.0 if smoke else 60.0
-    period = 1e-3
-    for priority in (0, 50):
+    for tag, extra in (("processes", ()), ("composed", ("--container",))):
         with tempfile.TemporaryDirectory() as d:
-            cfg = Path(d) / "servo_axis.yaml"
-            cfg.write_text((ROOT / "config" / "servo_axis.yaml").read_text()
-                           .replace("realtime_priority: 0 ", f"realtime_priority: {priority} "))
-            s = launch(str(cfg), "--mode", "realtime", "--duration", str(duration), timeout=duration + 120)
-        tag = "" if priority == 0 else "_fifo"
-        for n, r in s["nodes"].items():
-            lp = r.get("loop")
-            if not lp:
-                continue
-            line(f"realtime{tag}_{n}_p99", lp["period_p99_s"] * 1e3, "ms", period * 1e3,
-                 note=f"  [mean {lp['period_mean_s'] * 1e3:.3f} ms, max {lp['period_max_s'] * 1e3:.3f} ms, "
-                 f"overruns {lp['overruns']} of {lp['cycles']}, cpu {r.get('cpu_share', 0):.2f}, "
-                 f"{r.get('scheduling', '?')}; {duration:g} s at 1 kHz; target p99 within 0.2 ms of the period]")
+            s = launch("servo_axis.yaml", "--mode", "realtime", "--duration", str(duration), "--record", d,
+                       "--name", "rt", *extra, timeout=duration + 120)
+        period = 1.0 / s["control_rate_hz"]
         lp = s.get("loop") or {}
+        line(f"realtime_{tag}_plant_p99", lp["period_p99_s"] * 1e3, "ms", period * 1e3,
+             note=f"  [mean {lp['period_mean_s'] * 1e3:.3f} ms, max {lp['period_max_s'] * 1e3:.3f} ms, overruns "
+             f"{lp['overruns']} of {lp['cycles']}, caught up {lp['caught_up_periods']}; target p99 within 0.2 ms]")
         n_slots = max(1, lp.get("slots_hit", 0) + lp.get("slots_missed", 0))
-        line(f"realtime{tag}_commands_in_slot", 100.0 * lp.get("slots_hit", 0) / n_slots, "%", 100.0,
+        line(f"realtime_{tag}_commands_in_slot", 100.0 * lp.get("slots_hit", 0) / n_slots, "%", 100.0,
              note=f"  [d = {lp.get('command_delay_ticks')}; missed {lp.get('slots_missed')}, longest run "
              f"{lp.get('longest_miss_run')}, watchdog trips {lp.get('watchdog_faults')}; target >= 99 %]")
+        line(f"realtime_{tag}_cores", _cores(s), "cores", 1.2,
+             note=f"  [every node process, recorder on, {s['control_rate_hz']} Hz; baseline: the 1.2-core target]")
+        rec = s["nodes"].get("recorder", {})
+        got, exp = rec.get("messages", {}).get("/state", 0), rec.get("expected", {}).get("/state", 1)
+        m = s.get("metrics", {})
+        print(f"realtime_{tag}_run: states recorded {got} of {exp} ticks (the plant skips publishing caught-up "
+              f"ticks), alarm ticks {m.get('alarm_ticks')}, peak following error "
+              f"{[round(x * 1e6, 1) for x in m.get('following_error_peak_m', [])]} um", flush=True)
 
 
 def bench_recording(smoke: bool) -> None:
