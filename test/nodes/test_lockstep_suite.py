@@ -39,6 +39,13 @@ def bags(request, tmp_path_factory, servo_config_path):
     return runs
 
 
+def _assert_compare(a, b, same: bool) -> None:
+    """`feed-axis-sim compare A B --tolerance 1e-9` passes (same) or finds a difference."""
+    out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(a), str(b),
+                          "--tolerance", "1e-9"], capture_output=True, text=True)
+    assert out.returncode == (0 if same else 1), out.stdout
+
+
 def _read(bag: str):
     from feed_axis_sim.bag.reader import read_run
     return read_run(bag)
@@ -123,12 +130,8 @@ def test_launch_set_overrides_every_node_as_simulate_set_does(tmp_path, servo_co
     _cli("launch", *common, "--name", "l", *sets)
     _cli("simulate", *common, "--name", "b", *sets)
     _cli("simulate", *common, "--name", "s")
-    same = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "l"),
-                           str(tmp_path / "b"), "--tolerance", "1e-9"], capture_output=True, text=True)
-    assert same.returncode == 0, same.stdout
-    other = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "l"),
-                            str(tmp_path / "s"), "--tolerance", "1e-9"], capture_output=True, text=True)
-    assert other.returncode == 1, other.stdout
+    _assert_compare(tmp_path / "l", tmp_path / "b", same=True)
+    _assert_compare(tmp_path / "l", tmp_path / "s", same=False)
     info = bag_run_info(tmp_path / "l")
     assert (info.param("controller.kv_per_min"), info.param("controller.k_p"), info.param("controller.k_i")) == \
         (1500, 1.5, 100)
@@ -144,12 +147,8 @@ def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_c
     _cli("launch", *common, "--name", "l", *sets)
     _cli("simulate", *common, "--name", "b", *sets)
     _cli("simulate", *common, "--name", "d0", *sets[2:])
-    same = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "l"),
-                           str(tmp_path / "b"), "--tolerance", "1e-9"], capture_output=True, text=True)
-    assert same.returncode == 0, same.stdout
-    other = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "compare", str(tmp_path / "b"),
-                            str(tmp_path / "d0"), "--tolerance", "1e-9"], capture_output=True, text=True)
-    assert other.returncode == 1, other.stdout
+    _assert_compare(tmp_path / "l", tmp_path / "b", same=True)
+    _assert_compare(tmp_path / "b", tmp_path / "d0", same=False)
     run = _read(str(tmp_path / "l"))
     cmds, states = run.messages["command"], run.messages["state"]
     assert len(cmds) == len(states) == 300
