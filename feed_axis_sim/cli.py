@@ -119,6 +119,9 @@ def _print_summary(s: dict[str, Any]) -> None:
             print(f"  command slots          d = {lp['command_delay_ticks']}: {100.0 * lp['slots_hit'] / n_slots:.2f} % "
                   f"hit, {lp['slots_missed']} missed (longest run {lp['longest_miss_run']}), "
                   f"{lp['watchdog_faults']} watchdog trips")
+    counts = s.get("recorded_of_published")
+    if counts:
+        print("  recorded / published   " + ", ".join(f"{t} {r} / {p}" for t, (r, p) in counts.items()))
     if s.get("bag"):
         print(f"  bag                    {s['bag']}")
 
@@ -147,6 +150,18 @@ def _bag_metrics(bag: str) -> dict:
         out.update(tcp_deviation_peak_m=dev["peak_m"], tcp_deviation_rms_m=dev["rms_m"],
                    tcp_deviation_p2p_m=dev["p2p_m"], tolerance_breaches=dev["breaches"])
     return out
+
+
+def _recorded_of_published(reports: dict[str, dict], namespace: str) -> dict[str, list[int]]:
+    """Stream -> [samples in the bag, samples its node published] (a gap in seq that the
+    producer skipped is in neither; one lost between producer and recorder shows here)."""
+    recorded = reports.get("recorder", {}).get("messages", {})
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    out = {}
+    for r in reports.values():
+        for topic, n in r.get("published", {}).items():
+            out[topic] = [recorded.get(f"{ns}/{topic}", 0), n]
+    return out if recorded else {}
 
 
 def _node_metrics(reports: dict[str, dict]) -> dict:
@@ -233,6 +248,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                  cfg.rates.control_hz, res.bag, metrics)
     s["loop"] = res.loop
     s["nodes"] = res.nodes
+    s["recorded_of_published"] = _recorded_of_published(res.nodes, args.namespace or "")
     print(json.dumps(s)) if args.json else _print_summary(s)
     return 0
 

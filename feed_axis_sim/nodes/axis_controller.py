@@ -87,7 +87,7 @@ class AxisController(SuiteNode):
     def command(self, sp, st: StateSample) -> None:
         cmd = self.stage.update(sp, st)
         self.count(cmd)
-        self.pub_cmd.publish(record_to_msg(cmd, DriveCommand))
+        self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
 
     def count(self, cmd) -> None:
         self.saturated_ticks += cmd.saturated
@@ -102,7 +102,7 @@ class AxisController(SuiteNode):
             return
         self.last_cmd = self.stage.update(self.join.setpoint_for(st), st)
         self.count(self.last_cmd)
-        self.pub_cmd.publish(record_to_msg(self.last_cmd, DriveCommand))
+        self.publish_stream(self.pub_cmd, "command", record_to_msg(self.last_cmd, DriveCommand))
         if (self.last_cmd.drive_state > 0) != self.in_alarm:
             # a drive-state change on run_status, for the cell (MoveAxes, RESET)
             self.in_alarm = not self.in_alarm
@@ -114,7 +114,7 @@ class AxisController(SuiteNode):
         even while the plant is silent too); a state older than STALE_S (the plant went
         silent) gives zero volts, so the integrator is never fed a command of stale data."""
         sp, st = self.join.latest_setpoint, self.join.latest_state
-        if sp is None or st is None:
+        if sp is None or st is None or self.finished:
             return
         now = self.loop_time()
         if now - self.join.setpoint_arrival > STALE_S:
@@ -122,7 +122,7 @@ class AxisController(SuiteNode):
         if now - self.state_arrival > STALE_S:
             self.report_stale("state", "plant_integrator", now - self.state_arrival, st.seq)
             if self.last_cmd is not None:
-                self.pub_cmd.publish(record_to_msg(self.safe_command(st, now), DriveCommand))
+                self.publish_stream(self.pub_cmd, "command", record_to_msg(self.safe_command(st, now), DriveCommand))
 
     def safe_command(self, st: StateSample, now: float):
         """Zero volts as the command of the tick after the last state: in order after the last

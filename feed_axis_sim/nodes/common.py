@@ -63,6 +63,7 @@ class SuiteNode(SuiteParameters, Node):
         self.finished = False
         self.exit_code = 0
         self.finished_future = Future()      # done when the node finishes (run_nodes spins until then)
+        self.published: dict[str, int] = {}  # stream -> samples published
         self.pub_status = self.create_publisher(fam.RunStatus, "run_status", status_qos())
         # /diagnostics (absolute, as diagnostic aggregators expect), 1 Hz, from every node
         self.faults: list[str] = []
@@ -128,6 +129,12 @@ class SuiteNode(SuiteParameters, Node):
         self.warnings.append(text)
         del self.warnings[:-10]
 
+
+    def publish_stream(self, pub: Any, topic: str, msg: Any) -> None:
+        """Publish a sample of one of the suite's streams, counted (the summary sets the
+        recorder's counts against these)."""
+        pub.publish(msg)
+        self.published[topic] = self.published.get(topic, 0) + 1
 
     def reject(self, topic: str, reason: str) -> None:
         """An incoming sample dropped at the edge (:mod:`feed_axis_sim.sim.inputs`): counted
@@ -304,7 +311,8 @@ class SuiteNode(SuiteParameters, Node):
     def node_report(self) -> dict[str, Any]:
         """What this node measured, for the launcher's summary (override to add): CPU time
         during the run (start-up excluded) and its share of the run's wall time."""
-        out: dict[str, Any] = {"cpu_s": time.process_time(), "exit_code": self.exit_code}
+        out: dict[str, Any] = {"cpu_s": time.process_time(), "exit_code": self.exit_code,
+                               "published": dict(self.published)}
         if self._cpu0 is not None:
             run_cpu, run_wall = time.process_time() - self._cpu0, time.perf_counter() - self._wall0
             out.update(cpu_run_s=run_cpu, cpu_share=run_cpu / run_wall if run_wall > 0 else 0.0)

@@ -140,7 +140,7 @@ class PlantIntegrator(SuiteNode):
 
     def publish_state(self) -> None:
         st = self.stage.observe(self.x, self.u, self.k, self.rates.control_hz)
-        self.pub_state.publish(record_to_msg(st, PlantState))
+        self.publish_stream(self.pub_state, "state", record_to_msg(st, PlantState))
         if self.k % self.d_joints == 0:
             self.publish_joint_states(st)
         if self.k % self.d_clock == 0 and not self.use_sim_time:     # else the external /clock

@@ -97,7 +97,7 @@ class SetpointGenerator(SuiteNode):
         limit = min(self.n_sp, self.clock_tick // self.d_sp + ahead)
         while self.j < limit:
             try:
-                self.pub.publish(record_to_msg(self.stage.sample(self.j), self.setpoint_msg))
+                self.publish_stream(self.pub, "setpoint", record_to_msg(self.stage.sample(self.j), self.setpoint_msg))
             except RCLError:
                 # the reliable keep-all history is full (a slow listener on a loaded machine):
                 # sample j is published again on the next clock; nothing is skipped
@@ -114,7 +114,7 @@ class SetpointGenerator(SuiteNode):
         self.j = max(self.j, due - CATCH_UP + 1)
         while self.j <= due:
             sample = self.stage.sample(self.j) if self.cell is None else self.cell.sample(self.j)
-            self.pub.publish(record_to_msg(sample, self.setpoint_msg))
+            self.publish_stream(self.pub, "setpoint", record_to_msg(sample, self.setpoint_msg))
             self.j += 1
 
     def now(self) -> float:

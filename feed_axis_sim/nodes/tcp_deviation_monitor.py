@@ -66,7 +66,7 @@ class TcpDeviationMonitor(SuiteNode):
             self.loop.tick()
         dev = self.stage.update(sp, st, st.seq // self.d_mon)
         self.fe_peak.feed(sp, st)
-        self.pub.publish(record_to_msg(dev, TcpDeviation))
+        self.publish_stream(self.pub, "tcp_deviation", record_to_msg(dev, TcpDeviation))
         self.last = dev
         if dev.breach:
             self.breaches += 1
