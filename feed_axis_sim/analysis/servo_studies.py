@@ -626,11 +626,10 @@ def loop_spectral_radius(machine: ServoAxisMachine, delay_periods: int, *, kv_pe
     """Spectral radius of the sampled-data cascade loop when the voltage computed from the
     sample at tick k is applied over period k + d (d = ``delay_periods``): < 1 is stable.
 
-    d = 0 is the loop of lockstep and batch (command k over period k, the plant and controller
-    of :func:`analytic_closed_loop_frf`); a realtime suite on the wall clock applies each
-    command one or more periods late when the state -> command round trip across processes
-    exceeds the period (the plant counts the periods per delay, ``command_delay``). The loop
-    is linearised at ``x2`` without friction, unsaturated; gains default to the machine's.
+    d = 0 is the paper's loop (command k over period k, the plant and controller of
+    :func:`analytic_closed_loop_frf`); ``rates.command_delay_ticks`` sets d in every mode,
+    and a missed command slot holds the last command, one period more. The loop is
+    linearised at ``x2`` without friction, unsaturated; gains default to the machine's.
     The state is the plant's 13, the velocity-loop integral and the d voltages on their way.
     """
     plant = machine.plant_model
