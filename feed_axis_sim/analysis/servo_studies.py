@@ -24,6 +24,8 @@ and the controller (:class:`feed_axis_sim.control.cascade.CascadeController`) ro
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import os
 import time
@@ -441,9 +443,12 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
 
 
 def _servo_machine(cfg: RunConfig) -> ServoAxisMachine:
+    """The machine of a servo-* study: the paper's loop has no transport delay, so the studies
+    run with d = 0 whatever ``rates.command_delay_ticks`` says (their R-row loop applies command
+    k over period k)."""
     if cfg.machine != "servo_axis":
         raise ParameterError("machine", f"the servo-* studies are for a servo_axis file, this one is {cfg.machine}")
-    return build_machine(cfg)
+    return build_machine(dataclasses.replace(cfg, rates=dataclasses.replace(cfg.rates, command_delay_ticks=0)))
 
 
 # --- servo-modal ----------------------------------------------------------------------------------
