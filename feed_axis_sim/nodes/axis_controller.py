@@ -18,6 +18,7 @@ from feed_axis_sim.nodes.common import SuiteNode, run_node
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
+from feed_axis_sim.sim.runtime.stale import StaleInputs
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
@@ -38,7 +39,7 @@ class AxisController(SuiteNode):
                 self.create_subscription(PlantState, "state", self.on_state, qos)]
         self.state_arrival = self.loop_time()
         self.last_cmd = None
-        self.stale = {"state": False, "setpoint": False}
+        self.stale = StaleInputs(("state", "setpoint"))
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.command, handle_in_realtime=False,
                                  setpoint_period=1.0 / self.rates.setpoint_hz, clock=self.loop_time)
         # what the stage can use (malformed samples are dropped here); in lockstep every state
@@ -117,10 +118,11 @@ class AxisController(SuiteNode):
         if sp is None or st is None or self.finished:
             return
         now = self.loop_time()
-        if now - self.join.setpoint_arrival > STALE_S:
+        if self.stale.went_stale("setpoint", now - self.join.setpoint_arrival):
             self.report_stale("setpoint", "setpoint_generator", now - self.join.setpoint_arrival, sp.seq)
-        if now - self.state_arrival > STALE_S:
+        if self.stale.went_stale("state", now - self.state_arrival):
             self.report_stale("state", "plant_integrator", now - self.state_arrival, st.seq)
+        if self.stale.stale["state"]:
             if self.last_cmd is not None:
                 self.publish_stream(self.pub_cmd, "command", record_to_msg(self.safe_command(st, now), DriveCommand))
 
@@ -133,17 +135,15 @@ class AxisController(SuiteNode):
                                    voltage=tuple(0.0 for _ in self.last_cmd.voltage))
 
     def report_stale(self, what: str, producer: str, age: float, seq: int) -> None:
-        if not self.stale[what]:          # each episode reported once, at once, on run_status
-            self.stale[what] = True
-            text = f"{what} stale for {age * 1e3:.0f} ms (last seq {seq}): {producer} silent, safe state"
-            self.faults.append(text)
-            del self.faults[:-10]
-            self.get_logger().error(text)
-            self.publish_status(StatusSample.RUNNING, text)
+        """At once, on run_status, /diagnostics and the log."""
+        text = f"{what} stale for {age * 1e3:.0f} ms (last seq {seq}): {producer} silent, safe state"
+        self.faults.append(text)
+        del self.faults[:-10]
+        self.get_logger().error(text)
+        self.publish_status(StatusSample.RUNNING, text)
 
     def fresh(self, what: str) -> None:
-        if self.stale[what]:
-            self.stale[what] = False
+        if self.stale.resumed(what):
             self.publish_status(StatusSample.RUNNING, f"{what} resumed")
 
     def on_status(self, msg) -> None:
