@@ -155,3 +155,15 @@ def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_c
     # state k + 1's electrical power is V i with the voltage applied over period k: zero in
     # the first d periods (no command has reached its slot), command k - d's after
     assert all(np.all(np.asarray(s.electrical_power) == 0.0) for s in states[1:d + 1])
+
+
+@pytest.mark.parametrize("machine", ["servo_axis", "gantry"])
+def test_the_nodes_composed_in_one_process_run_a_lockstep_run_equal_to_batch(machine, tmp_path, servo_config_path):
+    """launch --container: the same node classes on one executor in one process
+    (suite_container) give the batch run bit for bit, as a process per node does."""
+    _, duration, _ = MACHINES[machine]
+    common = (str(servo_config_path.parent / f"{machine}.yaml"), "--duration", str(duration), "--record", str(tmp_path))
+    s = _cli("launch", *common, "--name", "c", "--container")
+    assert set(s["nodes"]) >= {"suite_container", "plant_integrator", "recorder"}
+    _cli("simulate", *common, "--name", "b")
+    _assert_compare(tmp_path / "c", tmp_path / "b", same=True)
