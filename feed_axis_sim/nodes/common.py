@@ -22,6 +22,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from feed_axis_sim import exit_codes
+from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
 from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
 from feed_axis_sim.nodes.qos import status_qos
@@ -29,8 +31,6 @@ from feed_axis_sim.params import ParameterError, RunConfig, parse_run_config, un
 from feed_axis_sim.sim.inputs import SequenceCheck
 from feed_axis_sim.sim.machines import Machine, build_machine
 from feed_axis_sim.sim.records import StatusSample
-from feed_axis_sim import exit_codes
-from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
 from feed_axis_sim.sim.runtime import FUTURE_S
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
 
@@ -38,6 +38,7 @@ __all__ = ["SuiteNode", "run_node", "run_nodes", "REALTIME_CRITICAL"]
 
 #: the nodes on the realtime critical path (ros.realtime_priority applies to them)
 REALTIME_CRITICAL = ("plant_integrator", "axis_controller", "setpoint_generator")
+
 
 class SuiteNode(SuiteParameters, Node):
     """Base of the suite's nodes: loads and validates the machine's parameters on start-up."""
@@ -163,7 +164,7 @@ class SuiteNode(SuiteParameters, Node):
         """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
         sees the subscribers the graph gives it and, in lockstep, every subscription sees a
         publisher. Both sides must have matched: a reader drops samples of a writer it has
-        not discovered yet. Waiting longer than STARTUP_TIMEOUT_S stops the node (exit 1),
+        not discovered yet. Waiting longer than ``startup_timeout`` stops the node (exit 1),
         naming what it waits for."""
         self._ready_spec = (pubs, subs if self.mode == "lockstep" else [])
         self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
