@@ -372,7 +372,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
     try:
         for factory in factories:
             nodes.append(factory())
-        suite = [n for n in nodes if isinstance(n, SuiteNode)]
+        suite = [n for n in nodes if hasattr(n, "finished")]     # the container's own node has no run
         try:
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
@@ -396,7 +396,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         code = 0
     finally:
         for n in nodes:
-            if isinstance(n, SuiteNode):
+            if hasattr(n, "close_outputs"):
                 n.close_outputs()
         if report is not None:
             report(code)

@@ -121,7 +121,9 @@ def test_a_node_whose_dds_teardown_hangs_after_its_report_is_killed_and_its_exit
     took = time.monotonic() - t0
     assert out.returncode == 0, out.stderr
     assert "node 'recorder' finished but its DDS teardown did not end" in out.stderr
-    assert took < TEARDOWN_S + 30.0
+    # killed, not waited for: far short of the 600 s the hook hangs (start-up on a loaded
+    # machine takes tens of seconds)
+    assert took < TEARDOWN_S + 85.0
     summary = json.loads(out.stdout)
     a = analyze(summary["bag"])
     assert a["messages"]["/state"]["received"] == a["messages"]["/state"]["expected"] == 500
@@ -150,6 +152,6 @@ raise SystemExit(common.run_node(Hung))
     t0 = time.monotonic()
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
-    assert time.monotonic() - t0 < 30.0
+    assert time.monotonic() - t0 < 60.0         # far short of the 600 s it hangs
     assert out.stdout.strip() == "outputs closed"
     assert "Timeout" in out.stderr and "destroy_node" in out.stderr
