@@ -114,14 +114,15 @@
       # servo axis (config/servo_axis.yaml: rated 7.0 N m at 3000 rpm, 2.2 kW, k_E 53 V/1000 rpm,
       # k_T 50.6 N cm/A, R_t 0.9 ohm, L_a < 250 uH, J_m 23000 g cm^2, peak 50 N m / 100 A, max 5000 rpm).
       # T_el = L/R < 0.28 ms, well under the 1 ms control period: the paper's voltage-output PI
-      # velocity loop works without a current loop (the 6 mH / 6.7 ms motor shipped before did not).
+      # velocity loop works without a current loop (a 6 mH motor, T_el 6.7 ms, lags by mm: docs/gantry.md).
       # Screws: ISO 3408 ball screws 40 x 20 (X, Y) and 32 x 10 (Z) (HIWIN/THK catalogue sizes);
       # inertia pi rho d^4 l / 32 of the nominal diameter (steel 7850 kg/m^3) plus the coupling
       # (KTR ROTEX GS 24 hubs, 1.3e-4 kg m^2, as on the servo axis). Catalogue limits at the paper's
       # motion (18 m/min, 4.5 m/s^2 peak), per motor, full model: see docs/gantry.md.
       # Gains: discrete closed-loop eigenvalues at 1 kHz (45-state GantryPlant linearised at
-      # x = 0.4, z = 0.275 m, checked at 6 more bins): all |z| <= 0.984, no mode below 2 % damping,
-      # stable with k_p and k_i doubled and for kv 625-6025 1/min. Integral time k_p/k_i = 5 ms.
+      # x = 0.4, z = 0.275 m, checked at 6 more bins): all |z| <= 0.9967, the least damped closed-loop
+      # mode at zeta 0.0070 (above the structure's own 0.0027), stable with k_p and k_i doubled and for
+      # kv 625-6025 1/min (bench/gantry_drive_design.py). Integral time k_p/k_i = 5 ms.
       x:                  # ram (ram + headstock + tool 886 kg), one motor, screw 40 x 20, 1.6 m
         R: 0.9            # [ohm] B23MACH catalogue terminal resistance
         L: 2.5e-4         # [H] B23MACH catalogue upper bound "< 250 uH"
