@@ -42,7 +42,8 @@ from feed_axis_sim.models.ballscrew_axis import (DOF_NAMES, SPRING_NAMES, BallSc
                                                  BallScrewAxisParams, FrictionParams, stiffness_matrix)
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, ParameterError, RunConfig
-from feed_axis_sim.sim.machines import ServoAxisMachine, build_machine
+from feed_axis_sim.sim.machines import build_machine
+from feed_axis_sim.sim.servo_axis import ServoAxisMachine
 
 __all__ = [
     "STUDIES", "TABLE1", "TABLE1_KV_PER_MIN", "LUMPED_SPRINGS", "cost_function",

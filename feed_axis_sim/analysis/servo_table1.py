@@ -45,7 +45,7 @@ import scipy.optimize
 from feed_axis_sim.analysis.servo_studies import (TABLE1, _servo_machine, cost_function, cycle_setpoints,
                                                   loop_spectral_radius, run_closed_loop_many)
 from feed_axis_sim.params import RunConfig, parse_run_config, set_by_name
-from feed_axis_sim.sim.machines import ServoAxisMachine
+from feed_axis_sim.sim.servo_axis import ServoAxisMachine
 
 __all__ = [
     "MISPRINTED_KV", "ROWS", "FIT_KV", "VALIDATION_KV", "PAPER_SIGNED_ERROR_UM", "SPANS",

@@ -22,7 +22,7 @@ from feed_axis_sim.sim.runtime.stale import StaleInputs
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
-from feed_axis_sim.sim.machines import stamp_ns
+from feed_axis_sim.sim.stages import stamp_ns
 from feed_axis_sim.sim.records import StateSample, StatusSample
 
 WATCHDOG_S = 0.01       # [s] realtime: how often silent inputs are looked for (a tenth of STALE_S)

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from feed_axis_sim.sim.machines import speed_channels
+from feed_axis_sim.sim.stages import speed_channels
 from feed_axis_sim.sim.records import PulseTrainSample, StateSample
 
 __all__ = ["InputCheck", "SequenceCheck"]

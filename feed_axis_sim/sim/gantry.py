@@ -1,0 +1,180 @@
+"""The three-axis gantry (seed 002): the paper's motion, one cascade per axis, the 18-DOF plant, the TCP monitor."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from feed_axis_sim.control.cascade import CascadeController
+from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
+from feed_axis_sim.params import ParameterError, RunConfig, build, spec
+from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
+
+__all__ = ["GantryControllerStage", "GantryMachine", "GantryMonitorStage", "GantrySetpointParams",
+           "GantrySetpointStage"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class GantrySetpointParams:
+    """The paper's motion (Section 5): the ``moving`` axes follow its speed profile."""
+
+    moving: str = spec("xz", doc="axes that move, any of x, y, z (e.g. 'x', 'xz')")
+    start: tuple[float, ...] = spec((0.4, 0.0, 0.0), unit="m", doc="start position x, y, z")
+    v: float = spec(0.3, unit="m/s", positive=True, max=1.0, doc="cruise feed (paper: 18 m/min)")
+
+    def __post_init__(self) -> None:
+        if not self.moving or any(c not in "xyz" for c in self.moving) or len(set(self.moving)) != len(self.moving):
+            raise ParameterError("setpoint.moving", f"axes from x, y, z, each once, got '{self.moving}'")
+        if len(self.start) != 3:
+            raise ParameterError("setpoint.start", f"needs x, y, z, got {len(self.start)} values")
+
+
+class GantrySetpointStage:
+    AXES = ("x", "y", "z")
+
+    def __init__(self, p: GantrySetpointParams, rate_hz: int) -> None:
+        from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
+        self.start, self.rate_hz = tuple(p.start), rate_hz
+        self.profiles = {"xyz".index(a): PaperSpeedProfile(v=p.v, start=p.start["xyz".index(a)])
+                         for a in p.moving}
+
+    def sample(self, j: int) -> SetpointSample:
+        ns = stamp_ns(j, self.rate_hz)
+        t = ns * 1e-9
+        pos, vel, acc = list(self.start), [0.0] * 3, [0.0] * 3
+        for i, prof in self.profiles.items():
+            pos[i], vel[i], acc[i] = prof.sample(t)
+        return SetpointSample(ns, j, self.AXES, tuple(pos), tuple(vel), tuple(acc))
+
+
+class GantryControllerStage:
+    """One cascade controller per axis (per-axis gains from drives.x/y/z)."""
+
+    def __init__(self, ctrls: list[CascadeController], speed_commands: bool = False) -> None:
+        self.ctrls = ctrls
+        self.speed_commands = speed_commands     # the drives close the velocity loops
+        self.saturations = 0
+        self.held: list[float | None] = [None] * len(ctrls)   # last finite position per axis
+        self.events: dict[str, int] = {}
+
+    def update(self, sp: SetpointSample, st: StateSample) -> CommandSample:
+        V, fe, sat = [], [], False
+        for j, c in enumerate(self.ctrls):
+            x_ref, v_ref = sp.position[j], sp.velocity[j]
+            if math.isfinite(x_ref) and math.isfinite(v_ref) and math.isfinite(sp.acceleration[j]):
+                self.held[j] = x_ref
+            else:       # the setpoint guard's policy: reject, hold the last valid position, v = 0
+                event = "setpoint not finite: rejected, last valid position held"
+                self.events[event] = self.events.get(event, 0) + 1
+                x_ref = self.held[j] if self.held[j] is not None else float(st.axis_position[j])
+                v_ref = 0.0
+            x_meas = float(st.axis_position[j])
+            if self.speed_commands:
+                V.append(c.speed_reference(x_ref, v_ref, x_meas))
+                fe.append(x_ref - x_meas)
+                continue
+            out = c.update(x_ref, v_ref, x_meas, float(st.motor_speed[j]))
+            V.append(out.voltage)
+            fe.append(out.following_error)
+            sat = sat or out.saturated
+        if self.speed_commands:
+            return CommandSample(st.stamp_ns, st.seq, speed_channels(("V_x", "V_y", "V_z")), (), False, 0, tuple(fe),
+                                 tuple(V))
+        self.saturations += sat
+        return CommandSample(st.stamp_ns, st.seq, ("V_x", "V_y", "V_z"), tuple(V), sat, 0, tuple(fe))
+
+    def report(self) -> dict:
+        return {"saturated_ticks": self.saturations, **self.events}
+
+
+class GantryMonitorStage:
+    """The TCP from the elastic DOFs and lever arms against the nominal TCP of the setpoints,
+    split into the axes' following error and the structure's deformation."""
+
+    def __init__(self, monitor: DeviationMonitor, plant) -> None:
+        self.monitor, self.plant = monitor, plant
+
+    def set_params(self, params: MonitorParams) -> None:
+        self.monitor.params = params
+
+    def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
+        g_cmd = np.asarray(sp.position, dtype=float)
+        d = self.plant.tcp_deviation(st.x, g_cmd)
+        r = self.monitor.update(self.plant.tcp_nominal(g_cmd), self.plant.tcp_actual(st.x), d["following"])
+        return DeviationSample(st.stamp_ns, seq, **vars(r))
+
+
+class GantryMachine:
+    """The three-axis gantry: 18-DOF structure with three servo drives."""
+
+    name = "gantry"
+    setpoint_type = TOPIC_TYPES["setpoint"]
+
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        from feed_axis_sim.models.gantry import GantryDrives, GantryParams
+        return {"plant": GantryParams, "drives": GantryDrives, "setpoint": GantrySetpointParams,
+                "monitor": MonitorParams}
+
+    def __init__(self, cfg: RunConfig) -> None:
+        from feed_axis_sim.models.gantry import GantryConfig
+        s = cfg.sections
+        self.cfg = cfg
+        g = GantryConfig.from_mapping({k: s[k] for k in ("plant", "drives") if k in s})
+        self.plant_params, self.drives = g.plant, g.drives
+        self.setpoint = build(GantrySetpointParams, s.get("setpoint", {}), "setpoint.")
+        # the machine starts at rest where its setpoints start
+        x0, y0, z0 = self.setpoint.start
+        self.plant_params = dataclasses.replace(self.plant_params, x_initial=x0, y_initial=y0, z_initial=z0)
+        self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
+        self.duration = cfg.duration if cfg.duration > 0 else 2.5   # the paper's motion ends at 2.0 s
+        if cfg.setpoints_from and cfg.duration <= 0:
+            self.duration = self.setpoint_stage().duration
+        self._plant = None
+
+    @property
+    def plant_model(self):
+        if self._plant is None:
+            from feed_axis_sim.models.gantry import GantryPlant
+            self._plant = GantryPlant(self.plant_params, self.drives)
+        return self._plant
+
+    def setpoint_stage(self) -> GantrySetpointStage:
+        return own_or_recorded(self, lambda: GantrySetpointStage(self.setpoint, self.cfg.rates.setpoint_hz))
+
+    def voltage_limits(self) -> tuple[float, ...]:
+        """What each axis amplifier can put on its motor [V] (its controller's limit)."""
+        return tuple(a.controller.V_max for a in (self.drives.x, self.drives.y, self.drives.z))
+
+    def controller_stage(self) -> GantryControllerStage:
+        T = self.cfg.rates.control_period
+        return GantryControllerStage([
+            CascadeController(a.controller, a.h, T, a.R, a.k_e, a.i_max)
+            for a in (self.drives.x, self.drives.y, self.drives.z)], speed_commands=self.cfg.rates.velocity_periods > 0)
+
+    def plant_stage(self) -> PlantStage:
+        r = self.cfg.rates
+        drive = None
+        if r.velocity_periods:
+            drive = DriveVelocityLoops([CascadeController(a.controller, a.h, 1.0 / r.drive_velocity_loop_hz, a.R,
+                                                          a.k_e, a.i_max)
+                                        for a in (self.drives.x, self.drives.y, self.drives.z)], r.velocity_periods)
+        return PlantStage(self.plant_model, r.plant_substeps, r.plant_step, self.name, drive)
+
+    def monitor_stage(self) -> GantryMonitorStage:
+        return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)
+
+    def warm_up_realtime(self) -> None:
+        """Fill the plant's cache of bin discretisations along this run's own move: a batch
+        run of the machine, results dropped. A bin costs milliseconds to discretise and the
+        paper's move crosses hundreds, which a 4 ms realtime period cannot absorb; warm, a
+        plant step costs about 0.2 ms. The cache holds a function of the bin alone: the run's
+        numbers do not change."""
+        from feed_axis_sim.sim.schedule import run_batch
+        run_batch(self, keep=False)
+

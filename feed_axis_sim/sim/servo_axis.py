@@ -1,0 +1,195 @@
+"""The ball-screw servo axis (seed 000): cycle setpoints, guard and cascade controller, plant, monitor."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+from feed_axis_sim.control.cascade import CascadeController, CascadeGains
+from feed_axis_sim.control.guard import (DRIVE_FOLLOWING, DRIVE_HALTED, FollowingErrorMonitor, LimitsParams,
+                                        SetpointGuard)
+from feed_axis_sim.control.profiles import Cycle, CycleParams
+from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams
+from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
+from feed_axis_sim.params import ParameterError, RunConfig
+from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
+
+__all__ = ["ServoAxisConfig", "ServoAxisMachine", "ServoControllerStage", "ServoMonitorStage", "ServoSetpointStage"]
+
+
+class ServoSetpointStage:
+    def __init__(self, cycle: Cycle, rate_hz: int, axis: str) -> None:
+        self.cycle, self.rate_hz, self.axis = cycle, rate_hz, (axis,)
+
+    def sample(self, j: int) -> SetpointSample:
+        ns = stamp_ns(j, self.rate_hz)
+        x, v, a = self.cycle.sample(ns * 1e-9)
+        return SetpointSample(ns, j, self.axis, (x,), (v,), (a,))
+
+
+
+class ServoControllerStage:
+    """Setpoint guard -> contour monitoring -> cascade controller (one axis)."""
+
+    #: [s] how long a requested reset waits for a setpoint at the standing axis
+    RESET_WINDOW_S = 0.5
+
+    def __init__(self, ctrl: CascadeController, guard: SetpointGuard, fe: FollowingErrorMonitor,
+                 speed_commands: bool = False) -> None:
+        self.ctrl, self.guard, self.fe = ctrl, guard, fe
+        self.speed_commands = speed_commands     # the drive closes the velocity loop
+        self._last_seq: int | None = None
+        self.saturations = 0
+        self.resets = 0
+        self._reset_ticks = 0
+
+    def set_gains(self, gains: CascadeGains) -> None:
+        """New gains from the next tick on; the integrator state is kept (bumpless)."""
+        self.ctrl.gains = gains
+
+    def set_limits(self, limits: LimitsParams) -> None:
+        """New speed limit, contour limit and braking ramp from the next tick on."""
+        self.guard.limits = self.fe.limits = limits
+
+    def request_reset(self) -> None:
+        """The CNC's reset (realtime, from the generator's run_control RESET, which takes the
+        setpoint over at the actual position): the alarm is acknowledged at the first tick,
+        within RESET_WINDOW_S, at which the axis stands and the setpoint is within the
+        contour limit of it; a setpoint still far away would trip it again at once."""
+        self._reset_ticks = max(1, int(round(self.RESET_WINDOW_S / self.ctrl.T)))
+
+    def update(self, sp: SetpointSample, st: StateSample) -> CommandSample:
+        x_meas, v_meas = float(st.axis_position[0]), float(st.axis_velocity[0])
+        if self._reset_ticks:
+            self._reset_ticks -= 1
+            if self.fe.state == DRIVE_HALTED and abs(sp.position[0] - x_meas) <= self.fe.limits.following_error_limit:
+                self.guard.take_over(x_meas)
+                self.fe.reset()
+                self._reset_ticks = 0
+                self.resets += 1
+        # realtime: a state the plant caught up late never comes, and the guard's ramp counts ticks
+        ticks = st.seq - self._last_seq if self._last_seq is not None and st.seq > self._last_seq else 1
+        self._last_seq = st.seq
+        g = self.guard.filter(sp.position[0], sp.velocity[0], sp.acceleration[0], ticks)
+        self.fe.check(g.x, x_meas, v_meas)
+        x_ref, v_ref = (g.x, g.v) if self.fe.state == DRIVE_FOLLOWING else self.fe.braking_setpoint()[:2]
+        if self.speed_commands:         # the drive closes the velocity loop
+            w = self.ctrl.speed_reference(x_ref, v_ref, x_meas)
+            return CommandSample(st.stamp_ns, st.seq, speed_channels(("V_a",)), (), False, self.fe.state,
+                                 (x_ref - x_meas,), (w,))
+        out = self.ctrl.update(x_ref, v_ref, x_meas, float(st.motor_speed[0]))
+        self.saturations += out.saturated
+        return CommandSample(st.stamp_ns, st.seq, ("V_a",), (out.voltage,), out.saturated, self.fe.state,
+                             (out.following_error,))
+
+    def report(self) -> dict:
+        """Events for /diagnostics and the run summary."""
+        return {"drive_state": ("following", "braking", "halted")[self.fe.state], "alarm": self.fe.alarm,
+                "saturated_ticks": self.saturations, "alarm_resets": self.resets, **self.guard.events}
+
+
+
+class ServoMonitorStage:
+    """Single axis: the slide (tool) against the setpoint, along X."""
+
+    def __init__(self, monitor: DeviationMonitor, h: float) -> None:
+        self.monitor, self.h = monitor, h
+
+    def set_params(self, params: MonitorParams) -> None:
+        self.monitor.params = params
+
+    def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
+        x_set = sp.position[0]
+        x3 = float(st.x[5])
+        indicated = self.h * float(st.x[0])        # where the drive's encoder puts the slide
+        r = self.monitor.update((x_set, 0.0, 0.0), (x3, 0.0, 0.0), (indicated - x_set, 0.0, 0.0))
+        return DeviationSample(st.stamp_ns, seq, **vars(r))
+
+
+
+@dataclass(frozen=True)
+class ServoAxisConfig:
+    plant: BallScrewAxisParams
+    controller: CascadeGains
+    setpoint: CycleParams
+    monitor: MonitorParams
+    limits: LimitsParams
+
+
+
+class ServoAxisMachine:
+    """The ball-screw servo axis with its cascade controller."""
+
+    name = "servo_axis"
+    setpoint_type = TOPIC_TYPES["setpoint"]
+    axis_names = ("x",)
+
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        return {"plant": BallScrewAxisParams, "controller": CascadeGains, "setpoint": CycleParams,
+                "monitor": MonitorParams, "limits": LimitsParams}
+
+    def __init__(self, cfg: RunConfig) -> None:
+        s = cfg.sections
+        self.cfg = cfg
+        self.params = ServoAxisConfig(
+            plant=BallScrewAxisParams.from_mapping(s.get("plant", {})),
+            controller=CascadeGains.from_mapping(s.get("controller", {})),
+            setpoint=CycleParams.from_mapping(s.get("setpoint", {})),
+            monitor=MonitorParams.from_mapping(s.get("monitor", {})),
+            limits=LimitsParams.from_mapping(s.get("limits", {})),
+        )
+        lim = self.params.limits
+        stroke = self.params.plant.screw.stroke
+        if lim.travel_min < 0.0 or lim.travel_max > stroke:
+            raise ParameterError("limits.travel_max", f"travel limits [{lim.travel_min:g}, {lim.travel_max:g}] m "
+                                 f"exceed the screw's stroke 0 .. {stroke:g} m")
+        for i, w in enumerate((self.params.setpoint.start,) + self.params.setpoint.waypoints):
+            if not lim.travel_min <= w <= lim.travel_max:
+                name = "setpoint.start" if i == 0 else f"setpoint.waypoints[{i - 1}]"
+                raise ParameterError(name, f"{w:g} m is outside the travel {lim.travel_min:g} .. "
+                                     f"{lim.travel_max:g} m")
+        if self.params.setpoint.v_max > lim.v_max:
+            raise ParameterError("setpoint.v_max", f"{self.params.setpoint.v_max:g} m/s exceeds the axis's "
+                                 f"limits.v_max {lim.v_max:g} m/s")
+        self.cycle = Cycle(self.params.setpoint)
+        self.duration = cfg.duration if cfg.duration > 0 else self.cycle.duration
+        if cfg.setpoints_from and cfg.duration <= 0:
+            self.duration = self.setpoint_stage().duration
+        self._plant: BallScrewAxis | None = None
+
+    @property
+    def plant_model(self) -> BallScrewAxis:
+        if self._plant is None:
+            self._plant = BallScrewAxis(self.params.plant)
+        return self._plant
+
+    def setpoint_stage(self) -> ServoSetpointStage:
+        return own_or_recorded(self, lambda: ServoSetpointStage(self.cycle, self.cfg.rates.setpoint_hz,
+                                                                self.axis_names[0]))
+
+    def voltage_limits(self) -> tuple[float, ...]:
+        """What the amplifier can put on each input channel [V] (the controller's limit)."""
+        return (self.params.controller.V_max,)
+
+    def controller_stage(self) -> ServoControllerStage:
+        m, T = self.params.plant.motor, self.cfg.rates.control_period
+        ctrl = CascadeController(self.params.controller, self.params.plant.h, T, m.R, m.k_e, m.i_max)
+        return ServoControllerStage(ctrl, SetpointGuard(self.params.limits, T, self.params.plant.x3_initial),
+                                    FollowingErrorMonitor(self.params.limits, T),
+                                    speed_commands=self.cfg.rates.velocity_periods > 0)
+
+    def plant_stage(self) -> PlantStage:
+        r, m = self.cfg.rates, self.params.plant.motor
+        drive = None
+        if r.velocity_periods:
+            drive = DriveVelocityLoops([CascadeController(self.params.controller, self.params.plant.h,
+                                                          1.0 / r.drive_velocity_loop_hz, m.R, m.k_e, m.i_max)],
+                                       r.velocity_periods)
+        return PlantStage(self.plant_model, r.plant_substeps, r.plant_step, self.name, drive)
+
+    def monitor_stage(self) -> ServoMonitorStage:
+        return ServoMonitorStage(DeviationMonitor(self.params.monitor), self.params.plant.h)
+

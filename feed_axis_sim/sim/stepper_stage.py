@@ -1,0 +1,129 @@
+"""The stepper-driven micro-stage (seed 001): pulse train, translator and output stage, plant, monitor."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriver, StepperDriverParams, ideal_position
+from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
+from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
+from feed_axis_sim.params import ParameterError, RunConfig, build, spec
+from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
+from feed_axis_sim.sim.stages import PlantStage, stamp_ns
+
+__all__ = ["PulseSetpointParams", "StepperDriverStage", "StepperMonitorStage", "StepperSetpointStage",
+           "StepperStageMachine"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PulseSetpointParams:
+    """The pulse train of a run: ``count`` pulses at ``frequency``, the first at ``t_start``."""
+
+    frequency: float = spec(200.0, unit="Hz", positive=True, max=1.0e5, doc="pulse rate (paper: 200 Hz)")
+    count: int = spec(20, min=0, doc="number of pulses (20 full steps = 100 um)")
+    direction: int = spec(1, min=-1, max=1, doc="+1 / -1")
+    t_start: float = spec(0.01, unit="s", min=0.0, doc="time of the first pulse")
+    settle: float = spec(0.08, unit="s", min=0.0, doc="run time after the last pulse (duration 0)")
+
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            raise ParameterError("setpoint.direction", f"must be +1 or -1, got {self.direction}")
+
+
+class StepperSetpointStage:
+    def __init__(self, train: PulseTrain, microsteps: int, lead: float, rate_hz: int) -> None:
+        self.train, self.microsteps, self.lead, self.rate_hz = train, microsteps, lead, rate_hz
+
+    def sample(self, j: int) -> PulseTrainSample:
+        ns = stamp_ns(j, self.rate_hz)
+        n = self.train.count_at(ns * 1e-9)
+        return PulseTrainSample(ns, j, self.train.frequency, n, self.train.direction, self.microsteps,
+                                float(ideal_position(n, self.lead, microsteps=self.microsteps)))
+
+
+class StepperDriverStage:
+    """The drive's translator and output stage in the controller's place."""
+
+    def __init__(self, driver: StepperDriver) -> None:
+        self.driver = driver
+
+    def update(self, sp: PulseTrainSample, st: StateSample) -> CommandSample:
+        currents = st.x[0:2]
+        u = self.driver.update(sp.pulse_count, st.stamp_ns * 1e-9, currents)
+        return CommandSample(st.stamp_ns, st.seq, ("u_a", "u_b"), (float(u[0]), float(u[1])), False, 0)
+
+    def report(self) -> dict:
+        return {}
+
+
+class StepperMonitorStage:
+    """Table position against the ideal pulse position (5 um per full step), along X."""
+
+    def __init__(self, monitor: DeviationMonitor) -> None:
+        self.monitor = monitor
+
+    def set_params(self, params: MonitorParams) -> None:
+        self.monitor.params = params
+
+    def update(self, sp: PulseTrainSample, st: StateSample, seq: int) -> DeviationSample:
+        x_T = float(st.x[6])
+        r = self.monitor.update((sp.ideal_position, 0.0, 0.0), (x_T, 0.0, 0.0), (0.0, 0.0, 0.0))
+        return DeviationSample(st.stamp_ns, seq, **vars(r))
+
+
+class StepperStageMachine:
+    """The stepper-driven micro-stage: pulse train -> driver -> refined plant."""
+
+    name = "stepper_stage"
+    setpoint_type = ("feed_axis_msgs/msg/PulseTrain", PulseTrainSample)
+
+    @staticmethod
+    def parameter_classes() -> dict[str, type]:
+        """The machine's sections of the parameter file and the class each is built as."""
+        return {"plant": StepperStageParams, "driver": StepperDriverParams, "setpoint": PulseSetpointParams,
+                "monitor": MonitorParams}
+
+    def __init__(self, cfg: RunConfig) -> None:
+        s = cfg.sections
+        self.cfg = cfg
+        self.plant_params = StepperStageParams.from_mapping(s.get("plant", {}))
+        self.driver_params = StepperDriverParams.from_mapping(s.get("driver", {}))
+        if cfg.rates.drive_velocity_loop_hz:
+            raise ParameterError("rates.drive_velocity_loop_hz", "the stepper's driver has no velocity loop "
+                                 "(open-loop phase voltages): leave it 0")
+        self.setpoint = build(PulseSetpointParams, s.get("setpoint", {}), "setpoint.")
+        self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
+        sp = self.setpoint
+        self.train = PulseTrain(sp.frequency, sp.count, sp.direction, sp.t_start)
+        self.duration = cfg.duration if cfg.duration > 0 else self.train.t_last + sp.settle
+        if cfg.setpoints_from and cfg.duration <= 0:
+            self.duration = self.setpoint_stage().duration
+        self._plant: StepperStage | None = None
+
+    @property
+    def plant_model(self) -> StepperStage:
+        if self._plant is None:
+            self._plant = StepperStage(self.plant_params, self.driver_params.excitation)
+        return self._plant
+
+    def setpoint_stage(self) -> StepperSetpointStage:
+        return own_or_recorded(self, lambda: StepperSetpointStage(
+            self.train, self.driver_params.microsteps, self.plant_params.screw.lead, self.cfg.rates.setpoint_hz))
+
+    def voltage_limits(self) -> tuple[float, ...]:
+        """What the driver can put on each phase [V]: its supply, or sqrt(2) V_rated in voltage mode."""
+        d = self.driver_params
+        v = max(d.V_supply, math.sqrt(2.0) * d.V_rated)
+        return (v, v)
+
+    def controller_stage(self) -> StepperDriverStage:
+        return StepperDriverStage(StepperDriver(self.driver_params))
+
+    def plant_stage(self) -> PlantStage:
+        return PlantStage(self.plant_model, self.cfg.rates.plant_substeps,
+                          self.cfg.rates.plant_step, self.name)
+
+    def monitor_stage(self) -> StepperMonitorStage:
+        return StepperMonitorStage(DeviationMonitor(self.monitor))
+
