@@ -16,20 +16,37 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Mapping, Protocol
 
 from feed_axis_sim.params import ParameterError, build, spec
 
-__all__ = ["Move", "Trapezoid", "JerkLimited", "CubicStep", "Cycle", "CycleParams", "make_move"]
+__all__ = ["Move", "MoveBounds", "Trapezoid", "JerkLimited", "CubicStep", "Cycle", "CycleParams", "make_move"]
 
 Sample = tuple[float, float, float]
 
 
 class Move(Protocol):
+    """A move over a signed ``distance`` [m] that takes ``duration`` [s]."""
+
     distance: float
     duration: float
 
-    def sample(self, t: float) -> Sample: ...
+    def sample(self, t: float) -> Sample:
+        """``(x [m], v [m/s], a [m/s^2])`` at ``t`` [s] after the start, relative to the start point."""
+        ...
+
+
+class MoveBounds(Protocol):
+    """The bounds :func:`make_move` reads: a :class:`CycleParams`, or a path's own bounds."""
+
+    @property
+    def v_max(self) -> float: ...
+
+    @property
+    def a_max(self) -> float: ...
+
+    @property
+    def j_max(self) -> float: ...
 
 
 class Trapezoid:
@@ -57,6 +74,7 @@ class Trapezoid:
         self._X3 = self._X2 + self._x2 * ta + 0.5 * v * ta**2 - a * ta**3 / 6.0
 
     def sample(self, t: float) -> Sample:
+        """``(x [m], v [m/s], a [m/s^2])`` at ``t`` [s] after the start, relative to the start point."""
         ta, tc, v, a, s = self.t_a, self.t_c, self.v, self.a, self._sgn
         if t <= 0.0:
             return 0.0, 0.0, 0.0
@@ -95,6 +113,7 @@ class JerkLimited:
         self.duration = self._trap.duration + self.T_j
 
     def sample(self, t: float) -> Sample:
+        """``(x [m], v [m/s], a [m/s^2])`` at ``t`` [s] after the start, relative to the start point."""
         tr, Tj = self._trap, self.T_j
         if t <= 0.0:
             return 0.0, 0.0, 0.0
@@ -116,6 +135,7 @@ class CubicStep:
         self.duration = max(1.5 * D / v_max, math.sqrt(6.0 * D / a_max)) if D > 0 else 0.0
 
     def sample(self, t: float) -> Sample:
+        """``(x [m], v [m/s], a [m/s^2])`` at ``t`` [s] after the start, relative to the start point."""
         T, D = self.duration, self.distance
         if t <= 0.0 or T == 0.0:
             return 0.0, 0.0, 0.0
@@ -142,11 +162,28 @@ class CycleParams:
     repeat: int = spec(1, min=1, doc="how often the waypoint list is run")
 
     @classmethod
-    def from_mapping(cls, mapping: dict, prefix: str = "setpoint.") -> "CycleParams":
-        return build(cls, mapping, prefix)
+    def from_mapping(cls, mapping: Mapping[str, Any], prefix: str = "setpoint.") -> "CycleParams":
+        """The cycle of the ``setpoint`` section (nested mapping); :class:`ParameterError` when invalid."""
+        params: CycleParams = build(cls, mapping, prefix)
+        return params
 
 
-def make_move(profile: str, distance: float, p: CycleParams) -> Move:
+def make_move(profile: str, distance: float, p: MoveBounds) -> Move:
+    """The move of shape ``profile`` over the signed ``distance`` [m] within the bounds ``p``.
+
+    Parameters
+    ----------
+    profile : {"trapezoid", "jerk_limited", "cubic"}
+    distance : float
+        Signed distance [m].
+    p : MoveBounds
+        ``v_max`` [m/s], ``a_max`` [m/s^2], ``j_max`` [m/s^3] (read by "jerk_limited" only).
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``profile``.
+    """
     if profile == "trapezoid":
         return Trapezoid(distance, p.v_max, p.a_max)
     if profile == "jerk_limited":
@@ -177,6 +214,7 @@ class Cycle:
         self.end = x
 
     def sample(self, t: float) -> Sample:
+        """``(x [m], v [m/s], a [m/s^2])`` at the cycle time ``t`` [s] (absolute position)."""
         i = bisect.bisect_right(self._starts, t) - 1
         if i < 0:
             return self.params.start, 0.0, 0.0
@@ -184,6 +222,6 @@ class Cycle:
         return self._origins[i] + xr, v, a
 
     def moves(self) -> list[tuple[float, float, float, float]]:
-        """(t_start, duration, from, to) of each move."""
+        """``(t_start [s], duration [s], from [m], to [m])`` of each move, in order."""
         return [(s, m.duration, o, o + m.distance)
                 for s, m, o in zip(self._starts, self._moves, self._origins)]

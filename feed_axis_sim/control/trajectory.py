@@ -23,16 +23,30 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from feed_axis_sim.control.profiles import make_move
+from feed_axis_sim.typing import FloatArray
 
-__all__ = ["TrajectoryError", "MoveLimits", "HermiteTrajectory", "Hold", "StopRamp", "LinearMove",
-           "Chain", "CommandFollower", "SetpointMux", "estimate_velocities", "plan_trajectory"]
+__all__ = ["TrajectoryError", "MoveLimits", "Motion", "HermiteTrajectory", "Hold", "StopRamp", "LinearMove",
+           "Chain", "GoalMove", "CommandFollower", "SetpointMux", "estimate_velocities", "plan_trajectory"]
 
-Triple = tuple[np.ndarray, np.ndarray, np.ndarray]
+Triple = tuple[FloatArray, FloatArray, FloatArray]
+"""``(position [m], velocity [m/s], acceleration [m/s^2])``, each of shape (m,) over the axes."""
+
+
+class Motion(Protocol):
+    """A setpoint motion: ``sample(t)`` over the axes, ``duration`` [s], the ``final`` position (m,) [m]."""
+
+    duration: float
+    final: FloatArray
+
+    def sample(self, t: float) -> Triple:
+        """The setpoint ``t`` [s] after the motion's start."""
+        ...
 
 
 class TrajectoryError(ValueError):
@@ -53,9 +67,24 @@ class MoveLimits:
 
 # --- Hermite interpolation --------------------------------------------------------------------
 
-def estimate_velocities(times: np.ndarray, positions: np.ndarray, v_start: np.ndarray | None = None) -> np.ndarray:
+def estimate_velocities(times: FloatArray, positions: FloatArray, v_start: FloatArray | None = None) -> FloatArray:
     """Knot velocities for position-only knots: monotone (no overshoot between knots),
-    ``v_start`` at the first knot (0 if None), 0 at the last."""
+    ``v_start`` at the first knot (0 if None), 0 at the last.
+
+    Parameters
+    ----------
+    times : (n,) array
+        Knot times [s], strictly increasing.
+    positions : (n, m) array
+        Knot positions [m] of the m axes.
+    v_start : (m,) array, optional
+        Velocity [m/s] at the first knot.
+
+    Returns
+    -------
+    (n, m) array
+        Knot velocities [m/s].
+    """
     n, m = positions.shape
     v = np.zeros((n, m))
     if n < 2:
@@ -79,11 +108,12 @@ class HermiteTrajectory:
     (n, m), optional ``accelerations`` (n, m): cubic without, quintic with. Before the first
     knot the first position holds, after the last the last (velocity and acceleration 0)."""
 
-    def __init__(self, times, positions, velocities, accelerations=None) -> None:
-        self.t = np.asarray(times, dtype=float)
-        self.p = np.atleast_2d(np.asarray(positions, dtype=float))
-        self.v = np.atleast_2d(np.asarray(velocities, dtype=float))
-        self.a = None if accelerations is None else np.atleast_2d(np.asarray(accelerations, dtype=float))
+    def __init__(self, times: npt.ArrayLike, positions: npt.ArrayLike, velocities: npt.ArrayLike,
+                 accelerations: npt.ArrayLike | None = None) -> None:
+        self.t: FloatArray = np.asarray(times, dtype=float)
+        self.p: FloatArray = np.atleast_2d(np.asarray(positions, dtype=float))
+        self.v: FloatArray = np.atleast_2d(np.asarray(velocities, dtype=float))
+        self.a: FloatArray | None = None if accelerations is None else np.atleast_2d(np.asarray(accelerations, dtype=float))
         if self.t.ndim != 1 or len(self.t) < 1 or self.p.shape[0] != len(self.t) or self.v.shape != self.p.shape \
                 or (self.a is not None and self.a.shape != self.p.shape):
             raise TrajectoryError("knot arrays do not match")
@@ -97,12 +127,13 @@ class HermiteTrajectory:
         self.final = self.p[-1].copy()
 
     def sample(self, t: float) -> Triple:
+        """The setpoint at ``t`` [s] (the knots' clock)."""
         m = self.p.shape[1]
         if t <= self.start:
             return self.p[0].copy(), (self.v[0].copy() if t == self.start else np.zeros(m)), np.zeros(m)
         if t >= self.end:
             return self.final.copy(), np.zeros(m), np.zeros(m)
-        k = bisect.bisect_right(self.t, t) - 1
+        k = int(np.searchsorted(self.t, t, side="right")) - 1
         h = self.t[k + 1] - self.t[k]
         s = (t - self.t[k]) / h
         p0, p1, v0, v1 = self.p[k], self.p[k + 1], self.v[k] * h, self.v[k + 1] * h
@@ -123,19 +154,37 @@ class HermiteTrajectory:
         E = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3, 1 - 9 * s + 18 * s2 - 10 * s3,
              3 * s - 12 * s2 + 10 * s3, -24 * s + 84 * s2 - 60 * s3, 60 * s - 180 * s2 + 120 * s3]
         c = (p0, v0, a0, a1, v1, p1)
-        x = sum(Hi * ci for Hi, ci in zip(H, c))
-        dx = sum(Di * ci for Di, ci in zip(D, c))
-        ddx = sum(Ei * ci for Ei, ci in zip(E, c))
+        zero = np.zeros(m)      # 0.0 + y == y: the same sums as from the integer 0
+        x = sum((Hi * ci for Hi, ci in zip(H, c)), zero)
+        dx = sum((Di * ci for Di, ci in zip(D, c)), zero)
+        ddx = sum((Ei * ci for Ei, ci in zip(E, c)), zero)
         return x, dx / h, ddx / h**2
 
 
-def plan_trajectory(t_now: float, start: Triple, point_times: Sequence[float], positions: np.ndarray,
-                    velocities: np.ndarray | None, accelerations: np.ndarray | None) -> HermiteTrajectory:
+def plan_trajectory(t_now: float, start: Triple, point_times: Sequence[float], positions: npt.ArrayLike,
+                    velocities: npt.ArrayLike | None, accelerations: npt.ArrayLike | None) -> HermiteTrajectory:
     """The trajectory that takes over at ``t_now`` from the setpoint ``start`` (x, v, a over all
     axes): a knot at ``t_now`` on the current setpoint, then the points (times on the same
     clock as ``t_now``) that still lie ahead. A point exactly at ``t_now`` replaces the start
     knot. Refused: no points, non-increasing times, non-finite values, a trajectory that
-    ends before ``t_now``, accelerations without velocities."""
+    ends before ``t_now``, accelerations without velocities.
+
+    Parameters
+    ----------
+    t_now : float
+        Time of the take-over [s].
+    start : Triple
+        The current setpoint, each of shape (m,).
+    point_times : (n,) sequence
+        Times of the points [s], on the clock of ``t_now``.
+    positions, velocities, accelerations : (n, m) arrays
+        Positions [m], velocities [m/s] (None: estimated), accelerations [m/s^2] (None: cubic).
+
+    Raises
+    ------
+    TrajectoryError
+        Refused, the message says why.
+    """
     T = np.asarray(point_times, dtype=float)
     P = np.atleast_2d(np.asarray(positions, dtype=float))
     if len(T) == 0:
@@ -147,7 +196,7 @@ def plan_trajectory(t_now: float, start: Triple, point_times: Sequence[float], p
     if accelerations is not None and velocities is None:
         raise TrajectoryError("accelerations given without velocities")
     for name, arr in (("velocity", velocities), ("acceleration", accelerations)):
-        if arr is not None and not np.all(np.isfinite(arr)):
+        if arr is not None and not np.all(np.isfinite(np.asarray(arr, dtype=float))):
             raise TrajectoryError(f"non-finite {name}")
     if T[-1] < t_now:
         raise TrajectoryError(f"the trajectory ended {t_now - T[-1]:.3f} s before it was received")
@@ -173,11 +222,12 @@ def plan_trajectory(t_now: float, start: Triple, point_times: Sequence[float], p
 class Hold:
     """Stand still at ``x``."""
 
-    def __init__(self, x) -> None:
-        self.final = np.array(x, dtype=float)
+    def __init__(self, x: npt.ArrayLike) -> None:
+        self.final: FloatArray = np.array(x, dtype=float)
         self.duration = 0.0
 
     def sample(self, t: float) -> Triple:
+        """``x`` at rest, at any ``t`` [s]."""
         z = np.zeros_like(self.final)
         return self.final.copy(), z, z.copy()
 
@@ -185,13 +235,16 @@ class Hold:
 class StopRamp:
     """Each axis from (x0, v0) to standstill at deceleration ``decel``, then holds."""
 
-    def __init__(self, x0, v0, decel: float) -> None:
-        self.x0, self.v0, self.dec = np.array(x0, float), np.array(v0, float), float(decel)
-        self.t_stop = np.abs(self.v0) / self.dec
+    def __init__(self, x0: npt.ArrayLike, v0: npt.ArrayLike, decel: float) -> None:
+        self.x0: FloatArray = np.array(x0, float)
+        self.v0: FloatArray = np.array(v0, float)
+        self.dec = float(decel)
+        self.t_stop: FloatArray = np.abs(self.v0) / self.dec
         self.duration = float(self.t_stop.max()) if self.t_stop.size else 0.0
-        self.final = self.x0 + 0.5 * self.v0 * self.t_stop
+        self.final: FloatArray = self.x0 + 0.5 * self.v0 * self.t_stop
 
     def sample(self, t: float) -> Triple:
+        """The setpoint ``t`` [s] after the ramp's start (a standstill after ``duration``)."""
         tt = np.minimum(max(t, 0.0), self.t_stop)
         sg = np.sign(self.v0)
         x = self.x0 + self.v0 * tt - 0.5 * sg * self.dec * tt * tt
@@ -204,37 +257,54 @@ class StopRamp:
 class Chain:
     """Motions one after the other (each starts where the previous ended)."""
 
-    def __init__(self, parts: list) -> None:
-        self.parts = [p for p in parts if p.duration > 0] or parts[-1:]
-        self.starts = list(np.cumsum([0.0] + [p.duration for p in self.parts[:-1]]))
+    def __init__(self, parts: Sequence[Motion]) -> None:
+        self.parts: list[Motion] = [p for p in parts if p.duration > 0] or list(parts[-1:])
+        self.starts: list[float] = np.cumsum([0.0] + [p.duration for p in self.parts[:-1]]).tolist()
         self.duration = float(sum(p.duration for p in self.parts))
-        self.final = self.parts[-1].final
+        self.final: FloatArray = self.parts[-1].final
 
     def sample(self, t: float) -> Triple:
+        """The setpoint ``t`` [s] after the first part's start."""
         i = max(0, bisect.bisect_right(self.starts, t) - 1)
         return self.parts[i].sample(t - self.starts[i])
+
+
+class GoalMove(Chain):
+    """A move goal: the braking ramp from the current setpoint, then the straight move."""
+
+    def __init__(self, ramp: StopRamp, linear: LinearMove) -> None:
+        super().__init__([ramp, linear])
+        self.linear = linear
+        self.ramp_s = ramp.duration     # [s] the straight move starts this long after the goal
+
+    def progress(self, t: float) -> float:
+        """Fraction of the path done, 0..1, ``t`` [s] after the goal's start."""
+        return self.linear.progress(t - self.ramp_s)
 
 
 class LinearMove:
     """Rest-to-rest straight move from ``start`` to ``target`` at path feed ``feed``:
     x(t) = start + u s(t), u the unit direction, s from the profile over the path length."""
 
-    def __init__(self, start, target, feed: float, lim: MoveLimits) -> None:
-        self.start, self.final = np.array(start, float), np.array(target, float)
+    def __init__(self, start: npt.ArrayLike, target: npt.ArrayLike, feed: float, lim: MoveLimits) -> None:
+        self.start: FloatArray = np.array(start, float)
+        self.final: FloatArray = np.array(target, float)
         d = self.final - self.start
         self.length = float(np.linalg.norm(d))
-        self.u = d / self.length if self.length > 0 else np.zeros_like(d)
+        self.u: FloatArray = d / self.length if self.length > 0 else np.zeros_like(d)
         self.feed = feed
         profile = lim.profile if lim.profile in ("jerk_limited", "trapezoid") else "jerk_limited"
         self.move = make_move(profile, self.length, _PathLimits(feed, lim.a_max, lim.j_max))
         self.duration = self.move.duration if self.length > 0 else 0.0
 
     def progress(self, t: float) -> float:
+        """Fraction of the path done, 0..1, ``t`` [s] after the start."""
         if self.length == 0 or t >= self.duration:
             return 1.0
         return min(1.0, max(0.0, self.move.sample(t)[0] / self.length))
 
     def sample(self, t: float) -> Triple:
+        """The setpoint ``t`` [s] after the start."""
         if self.length == 0:
             z = np.zeros_like(self.start)
             return self.start.copy(), z, z.copy()
@@ -243,7 +313,7 @@ class LinearMove:
 
 
 @dataclass(frozen=True)
-class _PathLimits:       # what make_move reads from CycleParams
+class _PathLimits:       # the path's bounds, for make_move
     v_max: float
     a_max: float
     j_max: float
@@ -257,25 +327,28 @@ class CommandFollower:
     their stamps (0 without stamps, or when the stream has been silent for ``stale`` times
     its last interval, at least 50 ms)."""
 
-    def __init__(self, x0) -> None:
-        self.final = np.array(x0, float)
-        self.vel = np.zeros_like(self.final)
+    def __init__(self, x0: npt.ArrayLike) -> None:
+        self.final: FloatArray = np.array(x0, float)
+        self.vel: FloatArray = np.zeros_like(self.final)
         self.duration = math.inf
         self._stamp: float | None = None
         self._dt = 0.0
         self._t_recv = -math.inf
         self.stale = 3.0
 
-    def command(self, x, stamp: float | None, t_recv: float) -> None:
-        x = np.array(x, float)
+    def command(self, x: npt.ArrayLike, stamp: float | None, t_recv: float) -> None:
+        """Take the commanded position ``x`` (m,) [m], stamped ``stamp`` [s] (None: unstamped),
+        received at ``t_recv`` [s]."""
+        xc: FloatArray = np.array(x, float)
         if stamp and self._stamp and stamp > self._stamp:
             self._dt = stamp - self._stamp
-            self.vel = (x - self.final) / self._dt
+            self.vel = (xc - self.final) / self._dt
         else:
-            self.vel = np.zeros_like(x)
-        self.final, self._stamp, self._t_recv = x, stamp or None, t_recv
+            self.vel = np.zeros_like(xc)
+        self.final, self._stamp, self._t_recv = xc, stamp or None, t_recv
 
     def sample(self, t: float) -> Triple:
+        """The latest command with its feed-forward velocity at ``t`` [s] (acceleration 0)."""
         fresh = t - self._t_recv <= max(self.stale * self._dt, 0.05)
         v = self.vel.copy() if fresh else np.zeros_like(self.final)
         return self.final.copy(), v, np.zeros_like(self.final)
@@ -302,27 +375,30 @@ class SetpointMux:
     start and stops there; START then runs the cycle from its beginning.
     """
 
-    def __init__(self, cycle_fn: Callable[[float], Triple], x0, lim: MoveLimits,
+    def __init__(self, cycle_fn: Callable[[float], Triple], x0: npt.ArrayLike, lim: MoveLimits,
                  cycle_moves: list[tuple[float, float, float, float]] | None = None,
-                 cycle_start=None) -> None:
+                 cycle_start: npt.ArrayLike | None = None) -> None:
         self.cycle_fn, self.lim = cycle_fn, lim
         self.cycle_moves = cycle_moves
         self.cycle_start = np.array(x0 if cycle_start is None else cycle_start, float)
         self.source = "cycle"
-        self.motion = None            # the active motion (not the cycle)
+        self.motion: Motion | None = None     # the active motion (not the cycle)
         self.t0 = 0.0                 # its start time
         self.cycle_offset = 0.0       # cycle time = t - cycle_offset
         self.cycle_paused: float | None = None     # cycle time where it was interrupted
         self.stopped = False
-        self.pending: tuple[str, object] | None = None
-        self.last: Triple = (np.array(x0, float), np.zeros(len(x0)), np.zeros(len(x0)))
+        self.pending: tuple[str, Callable[[float], str]] | None = None     # (kind, run it at t)
+        x_0: FloatArray = np.array(x0, float)
+        self.last: Triple = (x_0, np.zeros(len(x_0)), np.zeros(len(x_0)))
         self.commands: CommandFollower | None = None
         self.events: list[str] = []   # what happened, for the log
         self._lazy = False
+        self._resume_at = 0.0         # cycle time where a resume joins the cycle
 
     # sampling
     def sample(self, t: float) -> Triple:
-        if self.source == "cycle":
+        """The setpoint at ``t`` [s] (the node's clock) from the source that drives it."""
+        if self.source == "cycle" or self.motion is None:
             out = self.cycle_fn(t - self.cycle_offset)
         else:
             if self._lazy:
@@ -331,14 +407,15 @@ class SetpointMux:
             if self.source == "resume" and t - self.t0 >= self.motion.duration:
                 self.source, self.cycle_offset = "cycle", t - self._resume_at
                 out = self.cycle_fn(self._resume_at)
-        self.last = tuple(np.asarray(o, float) for o in out)
+        x, v, a = out
+        self.last = (np.asarray(x, float), np.asarray(v, float), np.asarray(a, float))
         return self.last
 
     def finished(self, t: float) -> bool:
         """Has the active trajectory or move arrived (its setpoint at the end)?"""
         return self.motion is not None and t - self.t0 >= self.motion.duration
 
-    def _take_over(self, source: str, motion, t: float) -> None:
+    def _take_over(self, source: str, motion: Motion, t: float) -> None:
         if self.source in ("cycle",) and self.cycle_paused is None:
             self.cycle_paused = t - self.cycle_offset
         if self.source == "resume":
@@ -355,45 +432,58 @@ class SetpointMux:
         if self.source == "move":
             raise TrajectoryError("a MoveAxes goal is running (it has priority)")
         if self.stopped:
-            self.pending = ("trajectory", build)
+            self.pending = ("trajectory", lambda t_start: self.trajectory(build, t_start))
             return "waiting for START"
         self._take_over("trajectory", build(t, self.last), t)
         return "running"
 
-    def command(self, x, stamp: float | None, t: float) -> str:
+    def command(self, x: npt.ArrayLike, stamp: float | None, t: float) -> str:
+        """Follow the commanded position ``x`` (m,) [m] stamped ``stamp`` [s], received at ``t`` [s].
+        Returns what was done ("running", "waiting"); raises TrajectoryError while a move runs."""
         if self.source == "move":
             raise TrajectoryError("a MoveAxes goal is running (it has priority)")
         if self.stopped:
-            self.pending = ("command", (x, stamp))
+            self.pending = ("command", lambda t_start: self.command(x, stamp, t_start))
             return "waiting for START"
-        if self.source != "command":
+        if self.source != "command" or self.commands is None:
             self.commands = CommandFollower(self.last[0])
             self._take_over("command", self.commands, t)
         self.commands.command(x, stamp, t)
         return "running"
 
-    def move(self, target, feed: float, t: float) -> LinearMove:
+    def move(self, target: npt.ArrayLike, feed: float, t: float) -> GoalMove:
+        """Move to ``target`` (m,) [m] at the path feed ``feed`` [m/s] (clamped to v_max), from ``t`` [s].
+
+        Returns
+        -------
+        GoalMove
+            The planned motion (its ``duration`` [s] and ``final`` position).
+
+        Raises
+        ------
+        TrajectoryError
+            Stopped, a non-finite target or feed, a target outside the travel.
+        """
         if self.stopped:
             raise TrajectoryError("the run is stopped (send START first)")
-        target = np.asarray(target, float)
-        if not np.all(np.isfinite(target)) or not math.isfinite(feed) or feed <= 0:
+        x_target: FloatArray = np.asarray(target, float)
+        if not np.all(np.isfinite(x_target)) or not math.isfinite(feed) or feed <= 0:
             raise TrajectoryError("target and feed must be finite, the feed > 0")
-        for i, x in enumerate(target):
+        for i, x in enumerate(x_target):
             lo, hi = self.lim.travel_min[i], self.lim.travel_max[i]
             if not lo <= x <= hi:
                 raise TrajectoryError(f"target {x:g} m of axis {i} is outside the travel {lo:g} .. {hi:g} m")
         feed = min(feed, self.lim.v_max)
         ramp = StopRamp(self.last[0], self.last[1], self.lim.a_max)
-        lin = LinearMove(ramp.final, target, feed, self.lim)
-        chain = Chain([ramp, lin])
-        chain.linear, chain.ramp_s = lin, ramp.duration
-        self._take_over("move", chain, t)
-        return chain
+        goal = GoalMove(ramp, LinearMove(ramp.final, x_target, feed, self.lim))
+        self._take_over("move", goal, t)
+        return goal
 
     def move_progress(self, t: float) -> float:
-        if self.source != "move":
+        """Fraction of the running move's path done at ``t`` [s], 0..1 (1 without a move)."""
+        if self.source != "move" or not isinstance(self.motion, GoalMove):
             return 1.0
-        return self.motion.linear.progress(t - self.t0 - self.motion.ramp_s)
+        return self.motion.progress(t - self.t0)
 
     def end_move(self, t: float) -> None:
         """The goal ended (arrived, cancelled, aborted): hold where the setpoint is going."""
@@ -407,27 +497,27 @@ class SetpointMux:
 
     # run control
     def stop(self, t: float) -> str:
+        """STOP at ``t`` [s]; returns what was done."""
         self.pending = None
         self._hold(t)
         self.stopped = True
         return "stopped: the setpoint brakes to standstill and holds"
 
     def start(self, t: float) -> str:
+        """START at ``t`` [s]; returns what was done."""
         if not self.stopped:
             return "already running"
         self.stopped = False
         if self.pending is not None:
-            kind, arg = self.pending
+            kind, run = self.pending
             self.pending = None
-            if kind == "trajectory":
-                self.trajectory(arg, t)
-            else:
-                self.command(*arg, t)
+            run(t)
             return f"started: the waiting {kind}"
         self._resume_cycle(t)
         return "started: the cycle resumes"
 
     def reset(self, t: float) -> str:
+        """RESET at ``t`` [s]; returns what was done."""
         self.pending = None
         x, v, _ = self.last
         ramp = StopRamp(x, v, self.lim.a_max)
@@ -437,12 +527,13 @@ class SetpointMux:
         self.stopped = True
         return "reset: back to the cycle's start, stopped (START runs the cycle)"
 
-    def take_over_actual(self, x_actual, t: float) -> str:
+    def take_over_actual(self, x_actual: npt.ArrayLike, t: float) -> str:
         """The CNC's reset after a drive alarm: the setpoint jumps to where the axes stand
-        (actual-value takeover) and holds, stopped until START (which resumes the cycle from
-        there, as after STOP)."""
+        (actual-value takeover, ``x_actual`` (m,) [m]) and holds, stopped until START (which
+        resumes the cycle from there, as after STOP)."""
         self.pending = None
-        self.last = (np.array(x_actual, float), np.zeros(len(x_actual)), np.zeros(len(x_actual)))
+        x: FloatArray = np.array(x_actual, float)
+        self.last = (x, np.zeros(len(x)), np.zeros(len(x)))
         self._take_over("hold", Hold(self.last[0]), t)
         self.stopped = True
         return "reset: alarm acknowledged, the setpoint taken over at the actual position, stopped (START resumes)"
