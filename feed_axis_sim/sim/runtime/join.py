@@ -33,7 +33,7 @@ class SetpointJoin:
         self.d_sp, self.lockstep, self.handle = d_sp, lockstep, handle
         self.handle_in_realtime = handle_in_realtime
         self.setpoints: dict[int, Any] = {}
-        self.pending: deque = deque()
+        self.pending: deque[Any] = deque()
         self.latest_setpoint: Any = None
         self.latest_state: Any = None
         self.n_done = 0

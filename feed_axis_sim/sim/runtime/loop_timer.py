@@ -44,7 +44,7 @@ class LoopTimer:
             self.overruns += dt > 1.5 * self.period
         self._last = now
 
-    def _stats(self, counts: np.ndarray, cycles: int, total: float, pmax: float, overruns: int) -> dict:
+    def _stats(self, counts: np.ndarray, cycles: int, total: float, pmax: float, overruns: int) -> dict[str, float]:
         if not cycles:
             return {"period_mean_s": math.nan, "period_p99_s": math.nan, "period_max_s": math.nan,
                     "overruns": 0, "cycles": 0}

@@ -29,6 +29,14 @@ class SlotEvent:
     misses_in_a_row: int = 0
     last_seq: int = -1
 
+    def describe(self, period: float, speed: bool) -> str:
+        """A watchdog trip in words: how long the commands stopped (``period`` [s] a slot),
+        and the safe state (zero speed for a drive that closes the velocity loop, ``speed``,
+        else zero armature voltage)."""
+        return (f"no command for {self.misses_in_a_row * period * 1e3:.0f} ms ({self.misses_in_a_row} "
+                f"slots missed in a row, last seq {self.last_seq}): axis_controller stale, "
+                + ("speed setpoint set to zero" if speed else "armature voltage set to zero"))
+
 
 class CommandSlots:
     """Commands by seq, taken at their slot (tick seq + delay).
@@ -57,11 +65,13 @@ class CommandSlots:
         self.in_a_row = self.longest_miss_run = 0
         self.faults = 0
         self.faulted = False
+        self.late = 0                   # commands that arrived after their slot (dropped)
         self.next_seq = 0               # the oldest command a later slot can still use
 
     def put(self, cmd: CommandSample) -> bool:
-        """Keep ``cmd`` for its slot; False when its slot has passed (too late: dropped)."""
+        """Keep ``cmd`` for its slot; False when its slot has passed (too late: dropped, counted)."""
         if cmd.seq < self.next_seq:
+            self.late += 1
             return False
         self.pending[cmd.seq] = cmd
         return True

@@ -6,28 +6,39 @@ what it waited for.
 """
 from __future__ import annotations
 
-import time
-from typing import Callable
+from feed_axis_sim.sim.runtime.clock import NsClock, monotonic_ns
+from feed_axis_sim.sim.timebase import seconds
 
 __all__ = ["LOCKSTEP_STALL_S", "ProgressWatchdog"]
+
 #: lockstep: how long a running node waits for its next input before it stops the run [s]
 LOCKSTEP_STALL_S = 10.0
 
 
 class ProgressWatchdog:
-    """Time since the last progress, on an injected clock [s]."""
+    """Time since the last progress on an injected clock.
 
-    def __init__(self, timeout: float, clock: Callable[[], float] = time.monotonic) -> None:
+    Parameters
+    ----------
+    timeout : float
+        [s] Silence after which :meth:`expired` is true.
+    clock : NsClock
+        [ns] The clock the silence is measured on.
+    """
+
+    def __init__(self, timeout: float, clock: NsClock = monotonic_ns) -> None:
         self.timeout = timeout
         self.clock = clock
-        self.last = clock()
+        self.last_ns = clock()
 
     def feed(self) -> None:
         """Progress now."""
-        self.last = self.clock()
+        self.last_ns = self.clock()
 
     def silent_for(self) -> float:
-        return self.clock() - self.last
+        """[s] Since the last progress (or the start)."""
+        return float(seconds(self.clock() - self.last_ns))
 
     def expired(self) -> bool:
+        """Silent for longer than the timeout."""
         return self.silent_for() > self.timeout
