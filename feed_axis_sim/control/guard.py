@@ -24,7 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, ClassVar, Mapping, Protocol, TypeVar
 
 from feed_axis_sim.params import ParameterError, build, spec
 
@@ -32,14 +32,46 @@ __all__ = ["LimitsParams", "SetpointGuard", "GuardedSetpoint", "FollowingErrorMo
            "DRIVE_FOLLOWING", "DRIVE_BRAKING", "DRIVE_HALTED"]
 
 DRIVE_FOLLOWING, DRIVE_BRAKING, DRIVE_HALTED = 0, 1, 2
-Rec = TypeVar("Rec")
+
+
+class KinematicRecord(Protocol):
+    """A frozen dataclass record with per-axis ``position`` [m], ``velocity`` [m/s] and
+    ``acceleration`` [m/s^2] (a :class:`feed_axis_sim.sim.records.SetpointSample`)."""
+
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
+
+    @property
+    def position(self) -> tuple[float, ...]: ...
+
+    @property
+    def velocity(self) -> tuple[float, ...]: ...
+
+    @property
+    def acceleration(self) -> tuple[float, ...]: ...
+
+
+Rec = TypeVar("Rec", bound=KinematicRecord)
 
 
 def extrapolate(sp: Rec, tau: float, stop: bool = False) -> Rec:
-    """The setpoint ``tau`` [s] after ``sp`` (a record with per-axis ``position``, ``velocity``,
-    ``acceleration``), continuing the motion it describes: x + v tau + a tau^2 / 2, v + a tau.
-    What a drive's setpoint interpolator does over missed fieldbus cycles, so that a late
-    setpoint stream does not show as following error. ``stop``: at rest there (v = a = 0)."""
+    """The setpoint ``tau`` [s] after ``sp``, continuing the motion it describes:
+    x + v tau + a tau^2 / 2, v + a tau. What a drive's setpoint interpolator does over missed
+    fieldbus cycles, so that a late setpoint stream does not show as following error.
+
+    Parameters
+    ----------
+    sp : KinematicRecord
+        The last setpoint, per axis (m,) tuples.
+    tau : float
+        How far to continue [s].
+    stop : bool
+        At rest there (v = a = 0).
+
+    Returns
+    -------
+    Rec
+        A copy of ``sp`` with ``position`` (and ``velocity``, or v = a = 0 with ``stop``) replaced.
+    """
     x = tuple(p + v * tau + 0.5 * a * tau * tau for p, v, a in zip(sp.position, sp.velocity, sp.acceleration))
     if stop:
         zero = tuple(0.0 for _ in x)
@@ -50,6 +82,8 @@ def extrapolate(sp: Rec, tau: float, stop: bool = False) -> Rec:
 
 @dataclass(frozen=True, kw_only=True)
 class LimitsParams:
+    """Soft limits and contour monitoring of one axis (the ``limits`` section)."""
+
     travel_min: float = spec(unit="m", doc="lower software limit")
     travel_max: float = spec(unit="m", doc="upper software limit")
     v_max: float = spec(unit="m/s", positive=True, runtime=True, doc="maximum axis speed")
@@ -65,8 +99,10 @@ class LimitsParams:
                                  f"{self.travel_min:g} m must be below travel_max {self.travel_max:g} m")
 
     @classmethod
-    def from_mapping(cls, mapping: dict) -> "LimitsParams":
-        return build(cls, mapping, "limits.")
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> "LimitsParams":
+        """The limits of the ``limits`` section (nested mapping); :class:`ParameterError` when invalid."""
+        params: LimitsParams = build(cls, mapping, "limits.")
+        return params
 
 
 @dataclass(frozen=True)
@@ -130,6 +166,8 @@ class FollowingErrorMonitor:
         self._x = self._v = 0.0
 
     def check(self, x_ref: float, x_meas: float, v_meas: float) -> None:
+        """Latch the alarm when the following error ``x_ref - x_meas`` [m] or the measured position
+        ``x_meas`` [m] is out of bounds; the braking ramp starts from ``v_meas`` [m/s]."""
         if self.state != DRIVE_FOLLOWING:
             return
         lim = self.limits

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -79,8 +80,10 @@ class StepperDriverParams:
     K_i: float = spec(5.0, unit="V/A", min=0.0, doc="chopper current-regulator gain")
 
     @classmethod
-    def from_mapping(cls, driver: dict) -> "StepperDriverParams":
-        return build(cls, driver, "driver.")
+    def from_mapping(cls, driver: Mapping[str, Any]) -> "StepperDriverParams":
+        """The settings of the ``driver`` group (its mapping); :class:`ParameterError` when invalid."""
+        params: StepperDriverParams = build(cls, driver, "driver.")
+        return params
 
     def __post_init__(self) -> None:
         if self.mode == "chopper" and self.V_supply < self.R * self.I_rated * math.sqrt(2.0):

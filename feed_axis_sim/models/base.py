@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-import numpy as np
+from feed_axis_sim.typing import FloatArray
 
 __all__ = ["Plant", "DriveSignals", "DivergenceError"]
 
@@ -22,13 +22,13 @@ class DivergenceError(ArithmeticError):
 class DriveSignals:
     """What a drive measures and what a user plots, per axis/motor (arrays, SI)."""
 
-    axis_position: np.ndarray     # [m] position feedback (encoder or scale, as configured)
-    axis_velocity: np.ndarray     # [m/s] velocity feedback
-    motor_speed: np.ndarray       # [rad/s]
-    motor_current: np.ndarray     # [A]
-    motor_torque: np.ndarray      # [N m]
-    load_position: np.ndarray     # [m] actual slide/table position
-    electrical_power: np.ndarray  # [W] V*i, negative when regenerating
+    axis_position: FloatArray     # [m] position feedback (encoder or scale, as configured)
+    axis_velocity: FloatArray     # [m/s] velocity feedback
+    motor_speed: FloatArray       # [rad/s]
+    motor_current: FloatArray     # [A]
+    motor_torque: FloatArray      # [N m]
+    load_position: FloatArray     # [m] actual slide/table position
+    electrical_power: FloatArray  # [W] V*i, negative when regenerating
 
 
 class Plant(Protocol):
@@ -37,15 +37,15 @@ class Plant(Protocol):
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
 
-    def initial_state(self) -> np.ndarray: ...
+    def initial_state(self) -> FloatArray: ...
 
-    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def derivatives(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """f(x, u): the model's equations, for reference solvers (solve_ivp) and tests."""
 
-    def step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Advance the state by h with the input u held (zero-order hold)."""
 
-    def signals(self, x: np.ndarray, u: np.ndarray) -> DriveSignals: ...
+    def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals: ...
 
-    def electrical_power(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def electrical_power(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Electrical input power per motor [W] (cheap: the plant stage calls it every step)."""

@@ -52,12 +52,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numba
 import numpy as np
 import scipy.linalg
 
 from feed_axis_sim.models.base import DivergenceError, DriveSignals
+from feed_axis_sim.typing import FloatArray
 from feed_axis_sim.params import build, spec
 
 __all__ = [
@@ -73,7 +75,7 @@ TABLE_VELOCITY = 7
 CONVENTIONAL_STATE_NAMES = ("x", "v")
 
 
-def _divergence_text(x: np.ndarray, u: np.ndarray, h: float) -> str:
+def _divergence_text(x: FloatArray, u: FloatArray, h: float) -> str:
     """One line (the CLI prints it as is): the state by name, the phase voltages, what to change."""
     state = ", ".join(f"{n} {v:.3g}" for n, v in zip(STATE_NAMES, x))
     return (f"stepper stage diverged (h = {h:g} s, phase voltages {float(u[0]):.3g} / {float(u[1]):.3g} V): "
@@ -193,9 +195,10 @@ class StepperStageParams:
                         doc="largest internal integration step (sub-steps above it)")
 
     @classmethod
-    def from_mapping(cls, plant: dict) -> "StepperStageParams":
+    def from_mapping(cls, plant: Mapping[str, Any]) -> "StepperStageParams":
         """Build from the nested ``plant`` mapping of the parameter file."""
-        return build(cls, plant, "plant.")
+        params: StepperStageParams = build(cls, plant, "plant.")
+        return params
 
     # --- derived quantities (SI) ---------------------------------------------------------
     @property
@@ -205,10 +208,12 @@ class StepperStageParams:
 
     @property
     def J_m_eq(self) -> float:
+        """Motor-side inertia J_m + s J_c [kg m^2] (s the coupling's inertia split)."""
         return self.motor.J_m + self.coupling.split * self.coupling.J_c
 
     @property
     def J_s_eq(self) -> float:
+        """Screw-side inertia J_s + (1 - s) J_c [kg m^2]."""
         return self.screw.J_s + (1.0 - self.coupling.split) * self.coupling.J_c
 
     @property
@@ -226,10 +231,11 @@ class StepperStageParams:
         """Linear (viscous) friction of the rigid axis at the table [N s/m]: b_n + (B_m + B_s)/l²."""
         return self.nut.b_n + (self.motor.B_m + self.screw.B_s) / self.l ** 2
 
-    def replace(self, **groups: dict) -> "StepperStageParams":
-        """A copy with fields of groups changed: ``p.replace(nut={'b_n': 5.0})``."""
+    def replace(self, **groups: object) -> "StepperStageParams":
+        """A copy with fields of groups changed: ``p.replace(nut={'b_n': 5.0})``; a group given
+        as an object (``p.replace(nut=NutParams(...))``) replaces the whole group."""
         import dataclasses
-        kw = {}
+        kw: dict[str, Any] = {}      # group name -> its new group object
         for g, changes in groups.items():
             if isinstance(changes, dict):
                 kw[g] = dataclasses.replace(getattr(self, g), **changes)
@@ -282,10 +288,10 @@ class StepperStage:
         self._consts = np.array([self._p, self._phi0, self._Kt, self._Ke, self._w_e, self._phi_e, self._C,
                                  self._kn, self._l, *self._sf, *self._nf, self._L, self._Jm, self._Js,
                                  self._mT])
-        self._cache: dict[float, tuple] = {}
+        self._cache: dict[float, tuple[FloatArray, FloatArray]] = {}
         self.A = self._linear_part()
 
-    def _linear_part(self) -> np.ndarray:
+    def _linear_part(self) -> FloatArray:
         """Constant linear part A of f(x,u) = A x + N(x,u) (8x8)."""
         p = self.params
         m, c, s, n = p.motor, p.coupling, p.screw, p.nut
@@ -304,7 +310,7 @@ class StepperStage:
         return A
 
     # --- model functions ---------------------------------------------------------------------
-    def initial_state(self) -> np.ndarray:
+    def initial_state(self) -> FloatArray:
         """Powered at rest in the home detent: i_a = i_b = V_rated / R (two phases on) or
         i_a = V_rated / R, i_b = 0 (one phase on), spring relaxed (h = 0)."""
         i0 = self.params.motor.V_rated / self.params.motor.R
@@ -319,7 +325,7 @@ class StepperStage:
         """x_i = l θ_s of eq. (4) [m]."""
         return self._l * theta_s
 
-    def _nonlinear(self, x, ua: float, ub: float) -> np.ndarray:
+    def _nonlinear(self, x: FloatArray, ua: float, ub: float) -> FloatArray:
         """N(x, u): the parts of eqs. (1)-(5) not in A (plain floats, one small array out)."""
         ia, ib, thm, wm, ths, ws, xT, vT = x
         ph = self._p * thm + self._phi0
@@ -350,12 +356,13 @@ class StepperStage:
             (kn * e - fn) / self._mT,
         ))
 
-    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def derivatives(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """f(x, u) = dx/dt, shape (8,), of eqs. (1)-(5)."""
-        x = np.asarray(x, dtype=float)
-        return self.A @ x + self._nonlinear(x, float(u[0]), float(u[1]))
+        xf: FloatArray = np.asarray(x, dtype=float)
+        return self.A @ xf + self._nonlinear(xf, float(u[0]), float(u[1]))
 
-    def _propagators(self, h: float) -> tuple:
+    def _propagators(self, h: float) -> tuple[FloatArray, FloatArray]:
+        """(e^{A h}, e^{A h/2}), cached per step h [s]."""
         P = self._cache.get(h)
         if P is None:
             E = scipy.linalg.expm(self.A * h)
@@ -366,7 +373,7 @@ class StepperStage:
             self._cache[h] = P
         return P
 
-    def step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Advance by h [s] with u held (ZOH); Lawson RK4, sub-stepped to h <= h_max.
 
         Parameters
@@ -394,7 +401,7 @@ class StepperStage:
             raise DivergenceError(_divergence_text(x, u, h))
         return x
 
-    def advance(self, x: np.ndarray, u: np.ndarray, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
         """n steps of h with u held (one control period of the plant node), in one call.
         Returns the state and the motoring energy of the period [J] (1,), trapezoidal at the step."""
         k = 1 if h <= self._h_max * (1.0 + 1e-12) else int(math.ceil(h / self._h_max - 1e-9))
@@ -405,20 +412,20 @@ class StepperStage:
             raise DivergenceError(_divergence_text(x, u, h))
         return x, np.array([e])
 
-    def electromagnetic_torque(self, x: np.ndarray) -> float:
+    def electromagnetic_torque(self, x: FloatArray) -> float:
         """T_em of eq. (1) [N m]."""
-        ph = self._p * x[2] + self._phi0
-        return -self._Kt * (x[0] * math.sin(ph) - x[1] * math.cos(ph))
+        ph = self._p * float(x[2]) + self._phi0
+        return -self._Kt * (float(x[0]) * math.sin(ph) - float(x[1]) * math.cos(ph))
 
-    def contact_deformation(self, x: np.ndarray) -> float:
+    def contact_deformation(self, x: FloatArray) -> float:
         """h = x_T - x_i - e of eq. (4) [m]."""
-        return x[6] - self._l * x[4] - self.lead_error(x[4])
+        return float(x[6]) - self._l * float(x[4]) - self.lead_error(float(x[4]))
 
-    def electrical_power(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def electrical_power(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """u_a i_a + u_b i_b [W], one motor."""
         return np.array([float(u[0]) * float(x[0]) + float(u[1]) * float(x[1])])
 
-    def signals(self, x: np.ndarray, u: np.ndarray) -> DriveSignals:
+    def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals:
         """Drive signals; ``motor_current`` is the current-vector magnitude sqrt(i_a² + i_b²)."""
         x = np.asarray(x, dtype=float)
         return DriveSignals(
@@ -438,7 +445,7 @@ class StepperStage:
 # StepperStage._nonlinear (which stays the readable reference and serves derivatives()).
 
 @numba.njit(cache=True)
-def _nonlinear_nb(x, ua, ub, c, out):
+def _nonlinear_nb(x: FloatArray, ua: float, ub: float, c: FloatArray, out: FloatArray) -> None:
     p, phi0, Kt, Ke, w_e, phi_e, C, kn, l = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
     Tc, Ts, wss, ds, weps = c[9], c[10], c[11], c[12], c[13]
     fc, fs, vsn, dn, veps = c[14], c[15], c[16], c[17], c[18]
@@ -466,7 +473,7 @@ def _nonlinear_nb(x, ua, ub, c, out):
 
 
 @numba.njit(cache=True)
-def _matvec(A, v, out):
+def _matvec(A: FloatArray, v: FloatArray, out: FloatArray) -> None:
     n = v.shape[0]
     for i in range(n):
         s = 0.0
@@ -476,7 +483,8 @@ def _matvec(A, v, out):
 
 
 @numba.njit(cache=True)
-def _lawson_rk4(x, ua, ub, n_steps, hs, E, E2, c):
+def _lawson_rk4(x: FloatArray, ua: float, ub: float, n_steps: int, hs: float, E: FloatArray, E2: FloatArray,
+                c: FloatArray) -> tuple[FloatArray, float]:
     """Lawson RK4 with the exact propagators E = e^{A hs}, E2 = e^{A hs/2}; returns the state
     and the motoring energy max(u.i, 0) integrated (trapezoid) over the steps [J]."""
     m = x.shape[0]
@@ -543,14 +551,16 @@ class ConventionalStage:
         self._cache: dict[float, tuple[float, float]] = {}
         self._T0: dict[tuple[float, float], float] = {}
 
-    def initial_state(self) -> np.ndarray:
+    def initial_state(self) -> FloatArray:
+        """At rest at the origin, shape (2,)."""
         return np.zeros(2)
 
-    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def derivatives(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """f(x, u) = dx/dt, shape (2,): [v [m/s], dv/dt [m/s^2]] for the torque ``u[0]`` [N m]."""
         F = float(u[0]) / self.l
         return np.array([x[1], (F - self.c_eq * x[1]) / self.m_eq])
 
-    def step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Exact ZOH step, shapes (2,) -> (2,)."""
         co = self._cache.get(h)
         if co is None:
@@ -589,7 +599,8 @@ class ConventionalStage:
             self._T0[key] = T0
         return T0
 
-    def signals(self, x: np.ndarray, u: np.ndarray) -> DriveSignals:
+    def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals:
+        """Drive signals of the rigid model (no current: the input is the torque)."""
         T = float(u[0])
         w = float(x[1]) / self.l
         return DriveSignals(

@@ -7,8 +7,8 @@ identically.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields as dc_fields
-from typing import Any
+from dataclasses import Field, dataclass, fields as dc_fields
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -18,6 +18,7 @@ __all__ = ["SetpointSample", "PulseTrainSample", "CommandSample", "StateSample",
 
 class _Record:
     stamp_ns: int
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]     # every record is a dataclass
 
     def fields(self) -> dict[str, Any]:
         """Message fields except the header (``stamp_ns`` goes into header.stamp)."""

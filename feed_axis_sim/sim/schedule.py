@@ -24,6 +24,7 @@ import numpy as np
 from feed_axis_sim.sim.machines import Machine
 from feed_axis_sim.sim.records import StateSample
 from feed_axis_sim.sim.runtime.slot import CommandSlots
+from feed_axis_sim.typing import FloatArray
 
 __all__ = ["BatchResult", "run_batch", "tick_count"]
 
@@ -31,17 +32,21 @@ Sink = Callable[[str, Any], None]
 
 
 def tick_count(duration: float, rate_hz: int) -> int:
+    """Ticks of a run of ``duration`` [s] at ``rate_hz`` [Hz]: round(duration * rate_hz)."""
     return int(round(duration * rate_hz))
 
 
 @dataclass
 class BatchResult:
+    """What :func:`run_batch` returns: the records of each topic, in schedule order."""
+
     machine: str
     ticks: int
     wall_time_s: float
-    records: dict[str, list] = field(default_factory=dict)
+    records: dict[str, list[Any]] = field(default_factory=dict)     # topic -> its records (types differ)
 
-    def states(self) -> np.ndarray:
+    def states(self) -> FloatArray:
+        """The plant states, shape (ticks, n_states), SI units of the machine's state names."""
         return np.array([s.x for s in self.records["state"]])
 
 
@@ -57,7 +62,7 @@ def run_batch(machine: Machine, sink: Sink | None = None, keep: bool = True,
     d_sp, d_mon = rates.divider(rates.setpoint_hz), rates.divider(rates.monitor_hz)
     gen, ctrl = machine.setpoint_stage(), machine.controller_stage()
     plant, mon = machine.plant_stage(), machine.monitor_stage()
-    out: dict[str, list] = {t: [] for t in ("setpoint", "state", "command", "tcp_deviation")}
+    out: dict[str, list[Any]] = {t: [] for t in ("setpoint", "state", "command", "tcp_deviation")}
 
     def emit(topic: str, rec: Any) -> None:
         if keep:
