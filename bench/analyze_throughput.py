@@ -56,7 +56,7 @@ def template() -> tuple[list[tuple[str, int, int, bytes]], int, dict[str, str], 
     def sink(topic: str, rec) -> None:
         name = "/" + topic
         if name in topics:
-            msg = record_to_message(ts, topics[name], rec.stamp_ns, rec.fields())
+            msg = record_to_message(ts, topics[name], rec)
             data = bytes(ts.serialize_cdr(msg, topics[name]))
             assert _SEQ.unpack_from(data, SEQ_OFFSET)[0] == rec.seq, "CDR layout changed"
             out.append((name, rec.stamp_ns, rec.seq, data))
@@ -94,7 +94,7 @@ def write_bag(path: Path, minutes: float, tpl, period_ns: int, topics, info) -> 
 
 def child(mode: str, bag: str) -> None:
     """Runs in a fresh process: time one pass, print JSON with the peak RSS."""
-    from feed_axis_sim.analysis.recorded import analyze   # imports are not the analysis's time
+    from feed_axis_sim.analysis.analyzer import analyze   # imports are not the analysis's time
     from feed_axis_sim.bag.typestore import typestore
     typestore()
     t0 = time.perf_counter()

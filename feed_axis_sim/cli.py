@@ -127,29 +127,16 @@ def _print_summary(s: dict[str, Any]) -> None:
 
 
 def _bag_metrics(bag: str) -> dict:
-    """The summary's metrics (keys of :func:`feed_axis_sim.analysis.metrics.run_metrics`) from
-    the recorded bag, streamed in bounded memory however long the run; a foreign writer's
+    """The summary's metrics (:func:`feed_axis_sim.analysis.metrics.run_metrics`) of the
+    recorded bag, streamed in bounded memory however long the run; a foreign writer's
     samples on the suite's topics are left out (``analyze`` counts them)."""
-    from feed_axis_sim.analysis.recorded import analyze_run
-    from feed_axis_sim.bag.errors import BagError
+    from feed_axis_sim.analysis.analyzer import analyze_run
+    from feed_axis_sim.analysis.metrics import run_metrics
     try:
-        r = analyze_run(bag).result
+        return run_metrics(analyze_run(bag).result)
     except BagError as err:           # the run and its bag stand; only the summary is short
         print(f"feed-axis-sim: warning: no metrics from the bag: {err}", file=sys.stderr)
         return {}
-    fe, dev, drive = r["following_error"], r.get("tcp_deviation"), r["drive"]
-    out: dict = {"samples": r["samples"]}
-    if fe["peak_m"]:
-        out.update(following_error_peak_m=fe["peak_m"], following_error_rms_m=fe["rms_m"],
-                   following_error_final_m=fe["final_m"], energy_motoring_J=r["energy"]["motoring_J"],
-                   torque_peak_Nm=drive["torque_peak_Nm"], current_peak_A=drive["current_peak_A"],
-                   sim_time_s=r["sim_time_s"])
-    if drive.get("saturated_fraction") is not None:
-        out.update(saturated_ticks=drive["saturated_ticks"], alarm_ticks=drive["alarm_ticks"])
-    if dev:
-        out.update(tcp_deviation_peak_m=dev["peak_m"], tcp_deviation_rms_m=dev["rms_m"],
-                   tcp_deviation_p2p_m=dev["p2p_m"], tolerance_breaches=dev["breaches"])
-    return out
 
 
 def _recorded_of_published(reports: dict[str, dict], namespace: str) -> dict[str, list[int]]:
@@ -175,7 +162,7 @@ def _node_metrics(reports: dict[str, dict]) -> dict:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from feed_axis_sim.analysis.metrics import run_metrics
+    from feed_axis_sim.analysis.metrics import record_metrics
     from feed_axis_sim.sim.batch import simulate
     t0 = time.perf_counter()
     cfg = _config(args)
@@ -190,8 +177,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    progress=lambda k, n: prog(k * cfg.rates.control_period, n * cfg.rates.control_period,
                                               time.perf_counter() - start))
     prog.close()
-    r = res.records
-    metrics = run_metrics(r["setpoint"], r["state"], r["tcp_deviation"], cfg.rates.control_period, r["command"])
+    metrics = record_metrics(res.records, cfg)
     s = _summary(cfg.machine, "batch", res.ticks * cfg.rates.control_period, res.wall_time_s,
                  start - t0, cfg.rates.control_hz, bag, metrics)
     print(json.dumps(s)) if args.json else _print_summary(s)
@@ -290,14 +276,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from feed_axis_sim.analysis.recorded import analyze, format_analysis
+    from feed_axis_sim.analysis.analyzer import analyze
+    from feed_axis_sim.analysis.formatting import format_analysis
     res = analyze(args.bag, plot_dir=args.plot, report=args.report, frf=args.frf)
     print(json.dumps(res, allow_nan=False) if args.json else format_analysis(res))
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from feed_axis_sim.analysis.recorded import compare, format_comparison
+    from feed_axis_sim.analysis.compare import compare
+    from feed_axis_sim.analysis.formatting import format_comparison
     res = compare(args.bag_a, args.bag_b, args.tolerance, absolute=args.absolute, missing=args.missing)
     print(json.dumps(res, allow_nan=False) if args.json else format_comparison(res))
     return 1 if res["exceeds"] else 0

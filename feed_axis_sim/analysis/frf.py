@@ -2,7 +2,7 @@
 
 ``h1_estimate`` is a pure function over two sampled signals (scipy's Welch/CSD underneath);
 :class:`WelchH1` computes the same estimate from a stream of blocks with bounded memory (one
-segment of each signal is kept), which is what :mod:`feed_axis_sim.analysis.recorded` uses
+segment of each signal is kept), which is what :mod:`feed_axis_sim.analysis.analyzer` uses
 to estimate an FRF from a recording of any length.
 
 H1 = S_uy / S_uu (noise on the output is averaged out; noise on the input biases |H| low),

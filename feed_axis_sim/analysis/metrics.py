@@ -1,20 +1,29 @@
-"""Headline metrics of a run, from the batch records or from a recorded bag alike.
+"""The headline metrics of a run (the summary of ``simulate`` and ``launch``, a ``--run``
+sweep's columns), derived in one place from the streaming analysis's result.
 
-The inputs are sequences of objects with the message field names (the records of
-:mod:`feed_axis_sim.sim.records` and deserialised bag messages both qualify), so a metric
-computed from a bag equals the one computed from the batch run of the same configuration.
+A batch run's records and a recorded bag go through the same analysis
+(:func:`~feed_axis_sim.analysis.analyzer.analyze_records`,
+:func:`~feed_axis_sim.analysis.analyzer.analyze_run`), so the metrics of a bag equal those
+of the batch run of the same configuration.
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["columns", "run_metrics"]
+__all__ = ["columns", "run_metrics", "record_metrics", "RUN_METRIC_KEYS"]
+
+#: the keys :func:`run_metrics` can return besides ``samples`` (per axis where a list)
+RUN_METRIC_KEYS = ("following_error_peak_m", "following_error_rms_m", "following_error_final_m",
+                   "energy_motoring_J", "torque_peak_Nm", "torque_rms_Nm", "current_peak_A", "sim_time_s",
+                   "saturated_ticks", "alarm_ticks", "tcp_deviation_peak_m", "tcp_deviation_rms_m",
+                   "tcp_deviation_p2p_m", "tolerance_breaches")
 
 
 def columns(msgs: Sequence[Any], field: str) -> np.ndarray:
-    """(n_samples, width) array of a vector field, or (n,) of a scalar field."""
+    """(n_samples, width) array of a vector field, or (n,) of a scalar field, of objects with
+    the message field names (records or decoded messages)."""
     if not msgs:
         return np.zeros((0,))
     first = getattr(msgs[0], field)
@@ -23,58 +32,43 @@ def columns(msgs: Sequence[Any], field: str) -> np.ndarray:
     return np.array([np.asarray(getattr(m, field), dtype=float) for m in msgs])
 
 
-def _stamps(msgs: Sequence[Any]) -> np.ndarray:
-    if not msgs:
-        return np.zeros(0)
-    if hasattr(msgs[0], "stamp_ns"):
-        return np.array([m.stamp_ns for m in msgs], dtype=np.int64)
-    return np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs],
-                    dtype=np.int64)
+def run_metrics(result: Mapping[str, Any]) -> dict[str, Any]:
+    """Following error, TCP deviation, energy (motoring only), torque and current of a run.
 
+    Parameters
+    ----------
+    result : mapping
+        The result of :func:`~feed_axis_sim.analysis.analyzer.analyze_run` or
+        :func:`~feed_axis_sim.analysis.analyzer.analyze_records`.
 
-def run_metrics(setpoints: Sequence[Any], states: Sequence[Any], deviations: Sequence[Any],
-                control_period: float, commands: Sequence[Any] = ()) -> dict[str, Any]:
-    """Following error, TCP deviation, energy (motoring only), torque and current peaks.
-
-    Following error is the drive's: setpoint minus position feedback, per axis, with the
-    setpoint held at the state's tick. Energy counts only intervals where the electrical
-    power V*i is positive, as the servo paper does (regenerated energy is dissipated).
+    Returns
+    -------
+    dict
+        ``samples`` (per stream) and, where the run has them, the keys of
+        :data:`RUN_METRIC_KEYS`: following error (setpoint held at the state's tick minus
+        the feedback) peak / RMS / final per axis [m], motoring energy [J] (intervals with
+        V i > 0 only, as the servo paper counts it), torque peak / RMS [N m] and current
+        peak [A] per motor, simulated time [s], saturated and alarm ticks (commands), TCP
+        deviation peak / RMS / peak-to-peak per x, y, z [m] and tolerance breaches.
     """
-    out: dict[str, Any] = {"samples": {"setpoint": len(setpoints), "state": len(states),
-                                       "tcp_deviation": len(deviations)}}
-    if not states:
-        return out
-    t_state = _stamps(states)
-    t_sp = _stamps(setpoints)
-    # a pulse train's nominal position is the ideal pulse position (stepper stage)
-    sp_pos = (columns(setpoints, "ideal_position")[:, None] if hasattr(setpoints[0], "ideal_position")
-              else columns(setpoints, "position"))
-    idx = np.searchsorted(t_sp, t_state, side="right") - 1   # latest setpoint held at each tick
-    idx = np.clip(idx, 0, len(setpoints) - 1)
-    fb = columns(states, "axis_position")
-    fe = sp_pos[idx] - fb
-    power = columns(states, "electrical_power")
-    torque = columns(states, "motor_torque")
-    current = columns(states, "motor_current")
-    out.update({
-        "following_error_peak_m": np.abs(fe).max(axis=0).tolist(),
-        "following_error_rms_m": np.sqrt(np.mean(fe**2, axis=0)).tolist(),
-        "following_error_final_m": fe[-1].tolist(),
-        # integrated by the plant at its own step; the last state holds the run's total
-        "energy_motoring_J": float(np.sum(columns(states, "energy_motoring")[-1]))
-        if hasattr(states[-1], "energy_motoring") else float(np.clip(power, 0.0, None).sum() * control_period),
-        "torque_peak_Nm": np.abs(torque).max(axis=0).tolist(),
-        "torque_rms_Nm": np.sqrt(np.mean(torque**2, axis=0)).tolist(),
-        "current_peak_A": np.abs(current).max(axis=0).tolist(),
-        "sim_time_s": float((t_state[-1] - t_state[0]) * 1e-9 + control_period),
-    })
-    if commands:
-        out["saturated_ticks"] = int(sum(bool(c.saturated) for c in commands))
-        out["alarm_ticks"] = int(sum(int(getattr(c, "drive_state", 0)) > 0 for c in commands))
-    if deviations:
-        dev = columns(deviations, "deviation")
-        out["tcp_deviation_peak_m"] = np.abs(dev).max(axis=0).tolist()
-        out["tcp_deviation_rms_m"] = np.sqrt(np.mean(dev**2, axis=0)).tolist()
-        out["tcp_deviation_p2p_m"] = (dev.max(axis=0) - dev.min(axis=0)).tolist()
-        out["tolerance_breaches"] = int(sum(bool(d.breach) for d in deviations))
+    fe, dev, drive = result["following_error"], result.get("tcp_deviation"), result["drive"]
+    out: dict[str, Any] = {"samples": dict(result["samples"])}
+    if fe["peak_m"]:
+        out.update(following_error_peak_m=fe["peak_m"], following_error_rms_m=fe["rms_m"],
+                   following_error_final_m=fe["final_m"])
+    if result["samples"].get("state"):
+        out.update(energy_motoring_J=result["energy"]["motoring_J"], torque_peak_Nm=drive["torque_peak_Nm"],
+                   torque_rms_Nm=drive["torque_rms_Nm"], current_peak_A=drive["current_peak_A"],
+                   sim_time_s=result["sim_time_s"])
+    if drive.get("saturated_fraction") is not None:
+        out.update(saturated_ticks=drive["saturated_ticks"], alarm_ticks=drive["alarm_ticks"])
+    if dev:
+        out.update(tcp_deviation_peak_m=dev["peak_m"], tcp_deviation_rms_m=dev["rms_m"],
+                   tcp_deviation_p2p_m=dev["p2p_m"], tolerance_breaches=dev["breaches"])
     return out
+
+
+def record_metrics(records: Mapping[str, Sequence[Any]], cfg: Any) -> dict[str, Any]:
+    """:func:`run_metrics` of a batch run: ``records`` of ``simulate(cfg)`` (topic -> records)."""
+    from feed_axis_sim.analysis.analyzer import analyze_records
+    return run_metrics(analyze_records(records, cfg).result)

@@ -1,6 +1,6 @@
 """Figures of an analysed run (matplotlib, Agg): one Figure per topic of interest.
 
-Each function draws from the decimated series of :class:`~feed_axis_sim.analysis.recorded.Analysis`
+Each function draws from the decimated series of :class:`~feed_axis_sim.analysis.analyzer.Analysis`
 (exact samples at every ``stride``-th tick, so the drawn data are the recorded values).
 Conventions the tests rely on: in every axes the first line is the recorded signal named in
 its legend; lengths are drawn in um, time in s.
@@ -16,7 +16,7 @@ its legend; lengths are drawn in um, time in s.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping, Protocol
 
 import matplotlib
 
@@ -25,13 +25,34 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-__all__ = ["make_figures", "save_figures", "UM"]
+from feed_axis_sim.typing import FloatArray  # noqa: E402
+
+__all__ = ["make_figures", "save_figures", "AnalysedRun", "UM"]
 
 UM = 1e6        # m -> um in the plots
 
+Series = Mapping[str, FloatArray]
+"""Decimated series by name (``state.t_s``, ``state.axis_position[0]``, ...), SI units."""
+Result = Mapping[str, Any]
+"""The JSON-able result of an analysed run (values of mixed types)."""
 
-def _indexed(series: dict[str, np.ndarray], prefix: str) -> list[np.ndarray]:
-    out, j = [], 0
+
+class AnalysedRun(Protocol):
+    """What the figures read of an :class:`~feed_axis_sim.analysis.analyzer.Analysis`."""
+
+    @property
+    def series(self) -> Series: ...
+
+    @property
+    def result(self) -> Result: ...
+
+    @property
+    def frf(self) -> Result | None: ...
+
+
+def _indexed(series: Series, prefix: str) -> list[FloatArray]:
+    out: list[FloatArray] = []
+    j = 0
     while f"{prefix}[{j}]" in series:
         out.append(series[f"{prefix}[{j}]"])
         j += 1
@@ -45,7 +66,7 @@ def _fig(rows: int, title: str) -> tuple[Figure, list[Any]]:
     return fig, [a for a in axes[:, 0]]
 
 
-def _position(series: dict, res: dict) -> Figure | None:
+def _position(series: Series, res: Result) -> Figure | None:
     sp = _indexed(series, "setpoint.position")
     fb = _indexed(series, "state.axis_position")
     load = _indexed(series, "state.load_position")
@@ -67,7 +88,7 @@ def _position(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _following(series: dict, res: dict) -> Figure | None:
+def _following(series: Series, res: Result) -> Figure | None:
     fe = _indexed(series, "following_error")
     if not fe:
         return None
@@ -86,7 +107,7 @@ def _following(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _tcp(series: dict, res: dict) -> Figure | None:
+def _tcp(series: Series, res: Result) -> Figure | None:
     dev = _indexed(series, "tcp.deviation")
     if not dev:
         return None
@@ -105,7 +126,7 @@ def _tcp(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _drive(series: dict, res: dict) -> Figure | None:
+def _drive(series: Series, res: Result) -> Figure | None:
     trq = _indexed(series, "state.motor_torque")
     cur = _indexed(series, "state.motor_current")
     if not trq and not cur:
@@ -125,7 +146,7 @@ def _drive(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _power(series: dict, res: dict) -> Figure | None:
+def _power(series: Series, res: Result) -> Figure | None:
     pw = _indexed(series, "state.electrical_power")
     if not pw:
         return None
@@ -142,7 +163,7 @@ def _power(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _velocity(series: dict, res: dict) -> Figure | None:
+def _velocity(series: Series, res: Result) -> Figure | None:
     v = _indexed(series, "state.axis_velocity")
     if not v:
         return None
@@ -160,7 +181,7 @@ def _velocity(series: dict, res: dict) -> Figure | None:
     return fig
 
 
-def _frf(frf: dict | None) -> Figure | None:
+def _frf(frf: Result | None) -> Figure | None:
     if not frf or not frf.get("axes"):
         return None
     axes_data = [a for a in frf["axes"] if a.get("segments")]
@@ -183,8 +204,8 @@ def _frf(frf: dict | None) -> Figure | None:
     return fig
 
 
-def make_figures(analysis: Any) -> dict[str, Figure]:
-    """Name -> Figure for an :class:`~feed_axis_sim.analysis.recorded.Analysis` (the caller closes them)."""
+def make_figures(analysis: AnalysedRun) -> dict[str, Figure]:
+    """Name -> Figure for an :class:`~feed_axis_sim.analysis.analyzer.Analysis` (the caller closes them)."""
     s, res = analysis.series, analysis.result
     figs = {
         "position": _position(s, res),

@@ -46,7 +46,7 @@ def _png(fig: Any) -> str:
 
 
 def render_report(result: Mapping[str, Any], figures: Mapping[str, Any] | None = None) -> str:
-    """The HTML text for ``result`` (of :func:`~feed_axis_sim.analysis.recorded.analyze`) and figures."""
+    """The HTML text for ``result`` (of :func:`~feed_axis_sim.analysis.analyzer.analyze`) and figures."""
     r = result
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>run analysis: "
              f"{html.escape(str(r.get('bag')))}</title><style>{_CSS}</style></head><body>",

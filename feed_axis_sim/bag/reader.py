@@ -1,4 +1,5 @@
-"""Read runs back: messages per topic, and the run description from metadata.yaml."""
+"""Read runs back: messages per topic, raw payloads for the column decoder, and the run
+description (metadata.yaml, or the custom_data.yaml a killed writer leaves)."""
 from __future__ import annotations
 
 import struct
@@ -9,16 +10,20 @@ from typing import Any, Iterator
 import yaml
 from rosbags.highlevel import AnyReader
 
+from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian
+from feed_axis_sim.bag.columns import RawMessage, stamp_of
 from feed_axis_sim.bag.errors import BagError
-from feed_axis_sim.bag.typestore import typestore
+from feed_axis_sim.bag.typestore import BagTypes, typestore
 from feed_axis_sim.params import load_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "mcap_file"]
+           "ReadState", "mcap_file", "iter_bag", "iter_payloads", "bag_custom_data"]
 
 
 @dataclass
 class RecordedRun:
+    """A bag read whole: its custom_data and its messages per topic."""
+
     path: Path
     info: dict[str, str]                 # custom_data
     messages: dict[str, list[Any]]       # topic base name -> deserialised messages in time order
@@ -40,8 +45,33 @@ def _custom_data(path: Path) -> dict[str, str]:
     meta = path / "metadata.yaml"
     if not meta.is_file():
         raise BagError(f"'{path}' is not a rosbag2 bag (no metadata.yaml)")
-    data = yaml.safe_load(meta.read_text())
-    return dict(data.get("rosbag2_bagfile_information", {}).get("custom_data") or {})
+    return bag_custom_data(path)
+
+
+def bag_custom_data(path: str | Path) -> dict[str, str]:
+    """The run description of a bag folder (or of the folder of an .mcap file).
+
+    From metadata.yaml's ``custom_data``; without metadata.yaml (written on close only) from
+    the ``custom_data.yaml`` the writer stores at open; empty without either.
+
+    Raises
+    ------
+    BagError
+        A description file that is not YAML.
+    """
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    meta, side = folder / "metadata.yaml", folder / "custom_data.yaml"
+    try:
+        if meta.is_file():
+            data = yaml.safe_load(meta.read_text()) or {}
+            return {str(k): str(v) for k, v in (data.get("rosbag2_bagfile_information", {})
+                                                .get("custom_data") or {}).items()}
+        if side.is_file():
+            return {str(k): str(v) for k, v in (yaml.safe_load(side.read_text()) or {}).items()}
+    except yaml.YAMLError as err:
+        raise BagError(f"cannot read the run description of '{folder}': {err}") from err
+    return {}
 
 
 def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:
@@ -72,6 +102,8 @@ def mcap_file(path: Path) -> Path:
 
 @dataclass
 class ReadState:
+    """How far a tolerant read got."""
+
     complete: bool = False          # the footer was reached (the writer closed the file)
     error: str = ""                 # why reading stopped early
     schemas: dict[str, str] = field(default_factory=dict)   # message type -> its .msg text in the file
@@ -114,6 +146,9 @@ def iter_mcap_raw(path: str | Path, state: ReadState | None = None
 
 def topic_types(path: str | Path) -> dict[str, str]:
     """Topic -> message type of a bag."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag '{path}' does not exist")
     with AnyReader([Path(path)], default_typestore=typestore()) as reader:
         return {c.topic: c.msgtype for c in reader.connections}
 
@@ -130,7 +165,71 @@ def iter_raw(path: str | Path, topics: list[str] | None = None) -> Iterator[tupl
         raise BagError(f"cannot read bag '{path}': {err}") from err
 
 
+def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, header stamp [ns], deserialised message) in file order, tolerant of a cut file.
+
+    Messages are decoded with the definitions the bag carries (its MCAP schemas), so a bag
+    stays readable after a .msg file of the project has changed; the project's typestore
+    is the fallback for a schema without text.
+
+    Raises
+    ------
+    CdrError
+        A payload in another encapsulation than CDR_LE / CDR_BE (names the topic).
+    """
+    state = state if state is not None else ReadState()
+    types = BagTypes(state.schemas)
+    for topic, msgtype, _, data in iter_mcap_raw(path, state):
+        little_endian(data, topic)
+        msg = types.get(msgtype).deserialize_cdr(data, msgtype)
+        yield topic, stamp_of(msg), msg
+
+
+def _stream_layout(ts: Any, msgtype: str) -> bool:
+    """The type starts with ``std_msgs/Header header`` and ``uint64 seq`` (the suite's streams)."""
+    try:
+        f = ts.fielddefs[msgtype][1]
+        return bool(f[0][0] == "header" and f[0][1][1] == "std_msgs/msg/Header"
+                    and f[1][0] == "seq" and f[1][1][1][0] == "uint64")
+    except (KeyError, IndexError, TypeError):
+        return False
+
+
+def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = frozenset({"run_status"})
+                  ) -> Iterator[tuple[str, int, int, Any, str]]:
+    """(topic, header stamp [ns], seq, payload, node) in file order, tolerant of a cut file.
+
+    The payload of a stream type (header and uint64 seq first) stays raw CDR
+    (:class:`~feed_axis_sim.bag.columns.RawMessage`, decoded later in column blocks);
+    topics whose base name is in ``decoded`` and foreign types are decoded here (``node``:
+    their ``node`` field, else "").
+
+    Raises
+    ------
+    CdrError
+        A payload in another encapsulation than CDR_LE / CDR_BE (names the topic).
+    """
+    types = BagTypes(state.schemas)
+    known: dict[tuple[str, str], tuple[Any, bool]] = {}
+    for topic, msgtype, _, data in iter_mcap_raw(path, state):
+        entry = known.get((topic, msgtype))
+        if entry is None:
+            ts = types.get(msgtype)
+            base = topic.rstrip("/").rsplit("/", 1)[-1]
+            entry = known[(topic, msgtype)] = (ts, base not in decoded and _stream_layout(ts, msgtype))
+        ts, stream = entry
+        if stream:
+            head = header_stamp_seq(data, topic)
+            if head is not None:
+                yield topic, head[0], head[1], RawMessage(msgtype, data, ts, topic), ""
+                continue
+        little_endian(data, topic)
+        msg = ts.deserialize_cdr(data, msgtype)
+        yield topic, stamp_of(msg), int(getattr(msg, "seq", 0)), msg, str(getattr(msg, "node", ""))
+
+
 def read_run(path: str | Path, topics: list[str] | None = None) -> RecordedRun:
+    """A bag read whole (short runs: tests, replay), messages keyed by topic base name."""
     path = Path(path)
     info = _custom_data(path)
     msgs: dict[str, list[Any]] = {}

@@ -10,18 +10,20 @@ import os
 import sys
 from functools import lru_cache
 from pathlib import Path
+from typing import Mapping
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from feed_axis_sim.bag.errors import BagError
 
-__all__ = ["typestore", "msg_dir", "MSG_PACKAGE"]
+__all__ = ["typestore", "msg_dir", "MSG_PACKAGE", "BagTypes"]
 
 MSG_PACKAGE = "feed_axis_msgs"
 
 
 def msg_dir() -> Path:
+    """The directory of the interface package's .msg files."""
     prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     prefixes.append(sys.prefix)
     for prefix in prefixes:
@@ -38,8 +40,46 @@ def msg_dir() -> Path:
 def typestore() -> Typestore:
     """The Kilted typestore plus feed_axis_msgs."""
     ts = get_typestore(Stores.ROS2_KILTED)
-    types = {}
+    types: dict[str, object] = {}
     for f in sorted(msg_dir().glob("*.msg")):
         types.update(get_types_from_msg(f.read_text(), f"{MSG_PACKAGE}/msg/{f.stem}"))
     ts.register(types)
     return ts
+
+
+class BagTypes:
+    """The typestore for each message type of a bag: the bag's own definition (its MCAP
+    schema text) where it carries one, so a bag stays readable after a .msg file of the
+    project changed; the project's typestore for a schema without text.
+
+    Parameters
+    ----------
+    schemas : mapping
+        Message type -> its ``.msg`` text in the bag (filled while the bag is read).
+    """
+
+    def __init__(self, schemas: Mapping[str, str]) -> None:
+        self.schemas = schemas
+        self.own = get_typestore(Stores.EMPTY)
+        self.known: dict[str, Typestore] = {}
+
+    def get(self, msgtype: str) -> Typestore:
+        """The typestore that decodes ``msgtype``.
+
+        Raises
+        ------
+        BagError
+            The bag's definition of the type cannot be parsed.
+        """
+        ts = self.known.get(msgtype)
+        if ts is None:
+            text = self.schemas.get(msgtype, "")
+            ts = typestore()
+            if text:
+                try:
+                    self.own.register(get_types_from_msg(text, msgtype))
+                    ts = self.own
+                except Exception as err:  # noqa: BLE001 - a schema rosbags cannot parse
+                    raise BagError(f"cannot parse the bag's definition of {msgtype}: {err}") from err
+            self.known[msgtype] = ts
+        return ts

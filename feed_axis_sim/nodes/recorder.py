@@ -10,22 +10,21 @@ fresh name.
 """
 from __future__ import annotations
 
-import struct
 import sys
 import time
 from pathlib import Path
 
 import feed_axis_msgs.msg as fam
 
-from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim import exit_codes
+from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
+from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
-from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.run import run_node
+from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.nodes.qos import RECORDER_DEPTH, status_qos, stream_qos
 from feed_axis_sim.params import to_plain
 from feed_axis_sim.sim.machines import topic_types
-
-_STAMP = struct.Struct("<iI")     # CDR little-endian header.stamp after the 4-byte encapsulation
 
 
 def bag_path(record_dir: str, run_name: str, machine: str) -> Path:
@@ -53,6 +52,7 @@ class Recorder(SuiteNode):
         types = topic_types(self.machine)
         self.bag: BagWriter | None = None
         self.expected: dict[str, int] = {}
+        self.refused: dict[str, int] = {}     # per topic: payloads in an encapsulation not read
         try:
             check_record_dir(record_dir)
             # refuses a bag that exists already before it creates anything
@@ -82,8 +82,17 @@ class Recorder(SuiteNode):
 
     def on_message(self, topic: str, data: bytes) -> None:
         self.progressed()
-        sec, nsec = _STAMP.unpack_from(data, 4)
-        self.bag.write_cdr(topic, sec * 1_000_000_000 + nsec, data)
+        if self.bag is None or self.bag.closed:       # late samples after the end
+            return
+        try:
+            stamp = header_stamp_ns(data, topic)
+        except CdrError as err:
+            # stored without a readable stamp it would misplace the message in time: refused, counted
+            if topic not in self.refused:
+                self.get_logger().error(f"{err}; such messages are not recorded")
+            self.refused[topic] = self.refused.get(topic, 0) + 1
+            return
+        self.bag.write_cdr(topic, stamp, data)
 
     def check_end(self) -> None:
         if self._run_end is None or self.finished:
@@ -117,6 +126,8 @@ class Recorder(SuiteNode):
         out["messages"] = dict(counts)
         out["expected"] = dict(self.expected)
         out["lost"] = {t: max(0, n - counts.get(t, 0)) for t, n in self.expected.items()}
+        if self.refused:
+            out["refused"] = dict(self.refused)
         return out
 
     def close_outputs(self) -> None:

@@ -5,7 +5,8 @@ The functions here are the only sweep code that runs on a Dask worker. They take
 worker with this package installed can run them. A variant is built as the command line
 builds a run (the base mapping, the variant's values set by dotted name, the schema's
 validation) and runs the code the nodes run: :func:`feed_axis_sim.sim.batch.simulate` and
-:func:`feed_axis_sim.analysis.metrics.run_metrics`, or the study's own function.
+:func:`feed_axis_sim.analysis.metrics.record_metrics` (the analysis ``launch`` and ``analyze``
+run on a bag), or the study's own function.
 
 A variant that diverges, is refused or raises becomes a row with its status and error; it
 never fails the chunk.
@@ -22,6 +23,7 @@ import traceback
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from feed_axis_sim.analysis.metrics import RUN_METRIC_KEYS
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import ParameterError, RunConfig, flatten, parse_run_config, unflatten
 
@@ -37,10 +39,7 @@ TIMING_KEYS = ("wall_time_s", "cpu_time_s", "node_matrices_s")
 #: study result keys left out of the table: figures, prose and the paper's own constants
 SKIP_KEYS = ("plots", "definitions", "paper_rows")
 #: run_metrics keys, per axis where a list (see :func:`run_metric_names`)
-RUN_METRICS = ("following_error_peak_m", "following_error_rms_m", "following_error_final_m", "energy_motoring_J",
-               "torque_peak_Nm", "torque_rms_Nm", "current_peak_A", "sim_time_s", "saturated_ticks",
-               "alarm_ticks", "tcp_deviation_peak_m", "tcp_deviation_rms_m", "tcp_deviation_p2p_m",
-               "tolerance_breaches")
+RUN_METRICS = RUN_METRIC_KEYS
 #: a list longer than this in a study's result is a curve, not a metric
 MAX_LIST = 32
 
@@ -161,11 +160,9 @@ def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str
     try:
         cfg = variant_config(base_flat, values, job.source)
         if job.kind == "run":
-            from feed_axis_sim.analysis.metrics import run_metrics
+            from feed_axis_sim.analysis.metrics import record_metrics
             from feed_axis_sim.sim.batch import simulate
-            r = simulate(cfg).records
-            m = run_metrics(r["setpoint"], r["state"], r["tcp_deviation"], cfg.rates.control_period, r["command"])
-            metrics = flatten_run_metrics(m, cfg.ros.joint_names)
+            metrics = flatten_run_metrics(record_metrics(simulate(cfg).records, cfg), cfg.ros.joint_names)
         else:
             from feed_axis_sim.analysis import studies
             metrics = flatten_result(studies.run(job.study or "", cfg))

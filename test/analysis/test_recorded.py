@@ -11,11 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from feed_axis_sim.analysis import recorded
+from feed_axis_sim.analysis.analyzer import analyze, analyze_records, analyze_run
+from feed_axis_sim.analysis.compare import compare
 from feed_axis_sim.analysis.frf import WelchH1, h1_estimate
-from feed_axis_sim.analysis.metrics import run_metrics
-from feed_axis_sim.analysis.recorded import (Decimator, RunInfo, SeqTracker, analyze, analyze_records,
-                                             analyze_run, compare, config_run_info)
+from feed_axis_sim.analysis.metrics import columns, record_metrics, run_metrics
+from feed_axis_sim.analysis.run_info import RunInfo, config_run_info
+from feed_axis_sim.analysis.streaming import Decimator, SeqTracker
+from feed_axis_sim.bag.columns import BlockDecoder, RawMessage
 from feed_axis_sim.params import load_run_config, parse_run_config, set_by_name
 from feed_axis_sim.sim.batch import simulate
 from feed_axis_sim.sim.records import StatusSample
@@ -84,23 +86,50 @@ def test_bag_metrics_equal_batch_metrics(which, request):
     assert len(from_bag["axes"]) == len(from_bag["following_error"]["peak_m"]) == n_axes
 
 
-@pytest.mark.parametrize("which", ["servo", "stepper"])
-def test_metrics_agree_with_run_metrics(which, request):
-    """An independent implementation (analysis/metrics.py, whole arrays) gives the same numbers."""
+def _whole_array_metrics(setpoints, states, deviations, control_period: float) -> dict:
+    """An independent implementation of the headline metrics over whole arrays."""
+    t_state = np.array([m.stamp_ns for m in states], dtype=np.int64)
+    t_sp = np.array([m.stamp_ns for m in setpoints], dtype=np.int64)
+    sp_pos = (columns(setpoints, "ideal_position")[:, None] if hasattr(setpoints[0], "ideal_position")
+              else columns(setpoints, "position"))
+    idx = np.clip(np.searchsorted(t_sp, t_state, side="right") - 1, 0, len(setpoints) - 1)
+    fe = sp_pos[idx] - columns(states, "axis_position")
+    torque, dev = columns(states, "motor_torque"), columns(deviations, "deviation")
+    return {
+        "following_error_peak_m": np.abs(fe).max(axis=0).tolist(),
+        "following_error_rms_m": np.sqrt(np.mean(fe**2, axis=0)).tolist(),
+        "following_error_final_m": fe[-1].tolist(),
+        "energy_motoring_J": float(np.sum(columns(states, "energy_motoring")[-1])),
+        "torque_peak_Nm": np.abs(torque).max(axis=0).tolist(),
+        "torque_rms_Nm": np.sqrt(np.mean(torque**2, axis=0)).tolist(),
+        "current_peak_A": np.abs(columns(states, "motor_current")).max(axis=0).tolist(),
+        "sim_time_s": float((t_state[-1] - t_state[0]) * 1e-9 + control_period),
+        "tcp_deviation_peak_m": np.abs(dev).max(axis=0).tolist(),
+        "tcp_deviation_rms_m": np.sqrt(np.mean(dev**2, axis=0)).tolist(),
+        "tcp_deviation_p2p_m": (dev.max(axis=0) - dev.min(axis=0)).tolist(),
+        "tolerance_breaches": int(sum(bool(d.breach) for d in deviations)),
+    }
+
+
+@pytest.mark.parametrize("which", ["servo", "stepper", "gantry"])
+def test_run_metrics_agree_with_whole_array_metrics(which, request):
+    """The summary metrics (simulate, launch, sweep) of the streaming analysis equal an
+    independent whole-array computation, and those of the bag equal those of the records."""
     cfg, res, bag = request.getfixturevalue(which)
     r = res.records
-    ref = run_metrics(r["setpoint"], r["state"], r["tcp_deviation"], cfg.rates.control_period)
-    got = analyze_run(bag).result
-    assert got["following_error"]["peak_m"] == ref["following_error_peak_m"]
-    assert got["following_error"]["final_m"] == ref["following_error_final_m"]
-    np.testing.assert_allclose(got["following_error"]["rms_m"], ref["following_error_rms_m"], rtol=1e-12)
-    np.testing.assert_allclose(got["energy"]["motoring_J"], ref["energy_motoring_J"], rtol=1e-12)
-    assert got["drive"]["torque_peak_Nm"] == ref["torque_peak_Nm"]
-    assert got["drive"]["current_peak_A"] == ref["current_peak_A"]
-    assert got["tcp_deviation"]["peak_m"] == ref["tcp_deviation_peak_m"]
-    np.testing.assert_allclose(got["tcp_deviation"]["p2p_m"], ref["tcp_deviation_p2p_m"], rtol=1e-12)
-    assert got["tcp_deviation"]["breaches"] == ref["tolerance_breaches"]
-    np.testing.assert_allclose(got["sim_time_s"], ref["sim_time_s"], rtol=1e-12)
+    ref = _whole_array_metrics(r["setpoint"], r["state"], r["tcp_deviation"], cfg.rates.control_period)
+    got = record_metrics(r, cfg)
+    assert run_metrics(analyze_run(bag).result) == got
+    exact = ("following_error_peak_m", "following_error_final_m", "torque_peak_Nm", "current_peak_A",
+             "tcp_deviation_peak_m", "tolerance_breaches")
+    for k, v in ref.items():
+        if k in exact:
+            assert got[k] == v, k
+        else:
+            np.testing.assert_allclose(got[k], v, rtol=1e-12, atol=1e-300, err_msg=k)
+    assert got["saturated_ticks"] == sum(bool(c.saturated) for c in r["command"])
+    assert got["alarm_ticks"] == sum(c.drive_state > 0 for c in r["command"])
+    assert got["samples"]["state"] == len(r["state"])
 
 
 def test_servo_cycle_moves_standstill_energy(servo):
@@ -479,18 +508,17 @@ def test_bulk_cdr_decoding_matches_rosbags_and_falls_back(servo):
     t = "feed_axis_msgs/msg/AxisSetpoint"
     _, res, _ = servo
     recs = res.records["setpoint"][:50]
-    raws = [recorded._Raw(t, bytes(ts.serialize_cdr(record_to_message(ts, t, r.stamp_ns, r.fields()), t)), ts)
-            for r in recs]
-    dec = recorded._BlockDecoder()
+    raws = [RawMessage(t, bytes(ts.serialize_cdr(record_to_message(ts, t, r), t)), ts) for r in recs]
+    dec = BlockDecoder()
     blk = dec.block(raws)
-    assert blk._cols is not None                               # the bulk path
+    assert blk.bulk                                            # the bulk path
     np.testing.assert_array_equal(blk.col("position")[:, 0], [r.position[0] for r in recs])
     np.testing.assert_array_equal(blk.stamps(), [r.stamp_ns for r in recs])
     odd = replace(recs[7], axis_names=("x", "y", "z"), position=(1.0, 2.0, 3.0), velocity=(0.0,) * 3,
                   acceleration=(0.0,) * 3)
-    raws[7] = recorded._Raw(t, bytes(ts.serialize_cdr(record_to_message(ts, t, odd.stamp_ns, odd.fields()), t)), ts)
+    raws[7] = RawMessage(t, bytes(ts.serialize_cdr(record_to_message(ts, t, odd), t)), ts)
     blk = dec.block(raws)
-    assert blk._cols is None                                   # message by message
+    assert not blk.bulk                                        # message by message
     assert blk.col("position").shape == (50, 3) and blk.col("position")[7].tolist() == [1.0, 2.0, 3.0]
 
 

@@ -124,7 +124,7 @@ def test_launch_set_overrides_every_node_as_simulate_set_does(tmp_path, servo_co
     """--set NAME=VALUE on launch goes to every node after the parameter file: the lockstep
     run equals simulate with the same --set, the bag records the value, and the run differs
     from the file's own."""
-    from feed_axis_sim.analysis.recorded import bag_run_info
+    from feed_axis_sim.analysis.run_info import bag_run_info
     sets = ("--set", "controller.kv_per_min=1500", "--set", "controller.k_p=1.5", "--set", "controller.k_i=100")
     common = (str(servo_config_path), "--duration", "0.4", "--record", str(tmp_path))
     _cli("launch", *common, "--name", "l", *sets)

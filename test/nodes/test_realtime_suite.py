@@ -71,7 +71,8 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
     for the race between the two streams' arrival. Gains with a margin for late commands, a
     0.1 m/s cycle and a 20 mm contour limit keep a realtime run on a loaded machine out of the
     drive's alarm (whose braking setpoint is not the stream's)."""
-    from feed_axis_sim.analysis.recorded import analyze, iter_bag
+    from feed_axis_sim.analysis.analyzer import analyze
+    from feed_axis_sim.bag.reader import iter_bag
     out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
                           "--mode", "realtime", "--processes", "--duration", "3.0", "--record", str(tmp_path), "--name", "rt",
                           "--set", "setpoint.v_max=0.1", "--set", "limits.following_error_limit=0.02",

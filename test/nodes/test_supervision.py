@@ -88,18 +88,18 @@ def test_sigint_to_the_launcher_stops_everything_with_the_bag_closed(servo_confi
 
 _HANG_IN_TEARDOWN = '''
 import time
-from feed_axis_sim.nodes import common
+from feed_axis_sim.nodes import suite_node
 
-_destroy = common.SuiteNode.destroy_node
+_destroy = suite_node.SuiteNode.destroy_node
 
 
 def destroy_node(self):
     if self.get_name() == "recorder":
-        time.sleep(600)      # as Fast DDS #6513 spins: no signal ends it
+        time.sleep(600)      # as Fast DDS spins deleting a participant: no signal ends it
     _destroy(self)
 
 
-common.SuiteNode.destroy_node = destroy_node
+suite_node.SuiteNode.destroy_node = destroy_node
 '''
 
 
@@ -108,7 +108,7 @@ def test_a_node_whose_dds_teardown_hangs_after_its_report_is_killed_and_its_exit
     """The recorder, after the bag is closed and its report written, hangs in its teardown (a
     sitecustomize on the nodes' path makes it): the launcher kills it TEARDOWN_S later, the
     run succeeds with a warning that names it, and the bag is complete."""
-    from feed_axis_sim.analysis.recorded import analyze
+    from feed_axis_sim.analysis.analyzer import analyze
     from feed_axis_sim.launcher import TEARDOWN_S
     hook = tmp_path / "hook"
     hook.mkdir()
@@ -135,8 +135,8 @@ def test_a_node_whose_teardown_hangs_leaves_by_itself_after_closing_its_outputs(
     script = '''
 import time
 from rclpy.node import Node
-from feed_axis_sim.nodes import common
-common.NODE_TEARDOWN_S = 1.0
+from feed_axis_sim.nodes import run
+run.NODE_TEARDOWN_S = 1.0
 
 class Hung(Node):
     finished, exit_code = True, 0
@@ -147,7 +147,7 @@ class Hung(Node):
     def destroy_node(self):
         time.sleep(600)
 
-raise SystemExit(common.run_node(Hung))
+raise SystemExit(run.run_node(Hung))
 '''
     t0 = time.monotonic()
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)

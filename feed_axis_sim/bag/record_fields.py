@@ -1,0 +1,49 @@
+"""The field plan between the core's records (:mod:`feed_axis_sim.sim.records`) and messages.
+
+A record's fields but ``stamp_ns`` (which goes into ``header.stamp``) are the message's
+fields of the same names; each is one of four kinds, read from the record class's
+annotations once per class. Both converters (the rclpy edge, :mod:`feed_axis_sim.nodes.conversion`,
+and the bag writer, :func:`feed_axis_sim.bag.writer.record_to_message`) walk this plan and
+differ only in the container each kind becomes.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+from typing import Any, Iterator
+
+__all__ = ["FieldKind", "field_plan", "record_items"]
+
+
+class FieldKind(enum.Enum):
+    """How a record field maps onto its message field."""
+
+    SCALAR = "scalar"       #: bool, int, float, str -> the same primitive
+    FLOATS = "floats"       #: tuple of floats -> float64[] or float64[N]
+    STRINGS = "strings"     #: tuple of str -> string[]
+    ARRAY = "array"         #: np.ndarray -> float64[] (bit-exact)
+
+
+def _kind(annotation: Any) -> FieldKind:
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
+    if "ndarray" in text:
+        return FieldKind.ARRAY
+    if text.startswith("tuple"):
+        return FieldKind.STRINGS if "str" in text else FieldKind.FLOATS
+    return FieldKind.SCALAR
+
+
+@functools.cache
+def field_plan(rec_cls: type) -> tuple[tuple[str, FieldKind], ...]:
+    """(name, kind) of each field of a record class but ``stamp_ns``, in declaration order.
+
+    Cached per class: the conversions run for every message on the nodes' critical path.
+    """
+    return tuple((f.name, _kind(f.type)) for f in dataclasses.fields(rec_cls) if f.name != "stamp_ns")
+
+
+def record_items(rec: Any) -> Iterator[tuple[str, FieldKind, Any]]:
+    """(name, kind, value) of each message field of a record."""
+    for name, kind in field_plan(type(rec)):
+        yield name, kind, getattr(rec, name)
