@@ -12,12 +12,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, Iterable
 
 import numpy as np
 import scipy.optimize
 
 from feed_axis_sim.models.ballscrew_axis import (SPRING_NAMES, BallScrewAxis, BallScrewAxisParams,
                                                  spring_deformation_matrix)
+from feed_axis_sim.typing import FloatArray
 
 __all__ = ["ModalResult", "modal_analysis", "identify_support_stiffness", "stiffness_sensitivity",
            "F1_PAPER_HZ", "STIFFNESS_PARAMETERS"]
@@ -32,13 +34,16 @@ STIFFNESS_PARAMETERS = ("screw.k_S_A", "screw.k_B_A", "screw.k_12_A", "screw.k_2
 
 @dataclass(frozen=True)
 class ModalResult:
+    """Natural frequencies and mode shapes at one nut position (:func:`modal_analysis`)."""
+
     x2: float                                # nut position [m]
     frequencies_hz: tuple[float, ...]        # rigid-body mode excluded
-    mode_shapes: np.ndarray                  # (6, 5) mass-normalised, columns as frequencies_hz
+    mode_shapes: FloatArray                  # (6, 5) mass-normalised, columns as frequencies_hz
     modal_deformation: dict[str, float]      # first mode, normalised to the largest = 1
 
     @property
     def first_hz(self) -> float:
+        """The first natural frequency [Hz]."""
         return self.frequencies_hz[0]
 
 
@@ -65,6 +70,7 @@ def _with(params: BallScrewAxisParams, name: str, value: float) -> BallScrewAxis
 
 
 def first_frequency(params: BallScrewAxisParams, x2: float | None = None) -> float:
+    """The first natural frequency [Hz] with the nut at ``x2`` [m] (default mid-stroke)."""
     plant = BallScrewAxis(params)
     return plant.first_natural_frequency_rad(plant.x2_mid if x2 is None else x2) / (2 * math.pi)
 
@@ -87,10 +93,24 @@ def identify_support_stiffness(params: BallScrewAxisParams, f_target_hz: float =
     return k, first_frequency(_with(params, "screw.k_S_A", k))
 
 
-def stiffness_sensitivity(params: BallScrewAxisParams, scales=np.linspace(0.5, 1.5, 11),
-                          names: tuple[str, ...] = STIFFNESS_PARAMETERS) -> list[dict]:
-    """Rows {parameter, scale, first_hz}: each stiffness scaled alone (Fig. 10 for k_S^A)."""
-    rows = []
+def stiffness_sensitivity(params: BallScrewAxisParams, scales: Iterable[float] = np.linspace(0.5, 1.5, 11),
+                          names: tuple[str, ...] = STIFFNESS_PARAMETERS) -> list[dict[str, Any]]:
+    """Rows {parameter, scale, first_hz}: each stiffness scaled alone (Fig. 10 for k_S^A).
+
+    Parameters
+    ----------
+    params : BallScrewAxisParams
+    scales : iterable of float
+        Factors on the nominal value [-].
+    names : tuple of str
+        Dotted parameter names (:data:`STIFFNESS_PARAMETERS`).
+
+    Returns
+    -------
+    list of dict
+        ``parameter`` (str), ``scale`` [-], ``first_hz`` [Hz], parameter by parameter.
+    """
+    rows: list[dict[str, Any]] = []
     for name in names:
         group, field = name.split(".")
         nominal = getattr(getattr(params, group), field)

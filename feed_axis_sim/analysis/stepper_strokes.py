@@ -27,6 +27,7 @@ from feed_axis_sim.control.stepper_driver import (PulseTrain, StepperDriver, Ste
 from feed_axis_sim.models.stepper_stage import (TABLE_POSITION, TABLE_VELOCITY, ConventionalStage,
                                                 StepperStage, StepperStageParams)
 from feed_axis_sim.params import load_parameter_file
+from feed_axis_sim.typing import FloatArray
 
 __all__ = [
     "PAPER_TARGETS", "StrokeSeries", "StrokeStudy", "IdentificationResult",
@@ -59,10 +60,10 @@ class StrokeSeries:
 
     model: str                 # "refined" | "conventional"
     stroke_um: float
-    t: np.ndarray              # [s]
-    x: np.ndarray              # [m] table position (from its start)
-    v: np.ndarray              # [m/s] table velocity
-    x_ideal: np.ndarray        # [m] ideal position of the pulses issued so far
+    t: FloatArray              # [s]
+    x: FloatArray              # [m] table position (from its start)
+    v: FloatArray              # [m/s] table velocity
+    x_ideal: FloatArray        # [m] ideal position of the pulses issued so far
     train: PulseTrain
 
 
@@ -123,7 +124,7 @@ def simulate_stroke(stroke_um: float, params: StepperStageParams | None = None,
     n_pulses = int(round(stroke_um * 1e-6 / step))
     train = PulseTrain(frequency, n_pulses, direction)
     n = int(round((train.t_last + settle) / dt)) + 1
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=float) * dt
     xs = np.empty(n)
     vs = np.empty(n)
     counts = np.array([train.count_at(tk) for tk in t])
@@ -153,7 +154,7 @@ def simulate_stroke(stroke_um: float, params: StepperStageParams | None = None,
 
 
 def peak_trough_sets(s: StrokeSeries, prominence: float = 0.05e-3
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The paper's *sets* of local peaks and troughs (Fig. 6 b) while the stage moves.
 
     The velocity is smoothed by a centred moving average over one pulse period (which
@@ -314,7 +315,7 @@ def identify_unknowns(params: StepperStageParams | None = None,
     keys = list(targets)
     with_mean = "v_mean_100" in targets
 
-    def residual(z: np.ndarray) -> np.ndarray:
+    def residual(z: FloatArray) -> FloatArray:
         p = _with_values(params, dict(zip(names, z * scale)))
         a = _achieved(p, driver, frequency, dt, with_mean)
         return np.array([a[k] - targets[k] for k in keys])
@@ -340,12 +341,13 @@ def plot_stepper_strokes(study: StrokeStudy, out_dir: str | Path) -> list[Path]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.axes import Axes
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
 
-    def panel(ax, s: StrokeSeries) -> None:
+    def panel(ax: Axes, s: StrokeSeries) -> None:
         ax.plot(s.t * 1e3, s.v * 1e3, lw=1.0)
         ax.axhline(0.0, color="0.6", lw=0.6)
         r = study.row(s.model, s.stroke_um)

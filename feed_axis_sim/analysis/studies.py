@@ -8,13 +8,19 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from feed_axis_sim.params import ParameterError, RunConfig
 
+if TYPE_CHECKING:
+    from feed_axis_sim.control.stepper_driver import StepperDriverParams
+    from feed_axis_sim.models.gantry_params import GantryParams
+    from feed_axis_sim.models.stepper_stage import StepperStageParams
+
 __all__ = ["run", "identify", "print_table", "format_identification", "study_names"]
 
-Study = Callable[[RunConfig, "str | None"], dict]
+Study = Callable[[RunConfig, "str | None"], dict[str, Any]]
+"""A study: (run configuration, plot directory or None) -> its JSON-able result."""
 
 
 def _need(cfg: RunConfig, machine: str, name: str) -> None:
@@ -22,7 +28,7 @@ def _need(cfg: RunConfig, machine: str, name: str) -> None:
         raise ParameterError("machine", f"study '{name}' is for a {machine} file, this one is {cfg.machine}")
 
 
-def _stepper_params(cfg: RunConfig):
+def _stepper_params(cfg: RunConfig) -> tuple[StepperStageParams, StepperDriverParams]:
     from feed_axis_sim.control.stepper_driver import StepperDriverParams
     from feed_axis_sim.models.stepper_stage import StepperStageParams
     s = cfg.sections
@@ -30,7 +36,7 @@ def _stepper_params(cfg: RunConfig):
             StepperDriverParams.from_mapping(s.get("driver", {})))
 
 
-def _stepper_strokes(cfg: RunConfig, plot_dir: str | None) -> dict:
+def _stepper_strokes(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
     from feed_axis_sim.analysis.stepper_strokes import plot_stepper_strokes, stepper_strokes
     _need(cfg, "stepper_stage", "stepper-strokes")
     study = stepper_strokes(*_stepper_params(cfg))
@@ -40,19 +46,20 @@ def _stepper_strokes(cfg: RunConfig, plot_dir: str | None) -> dict:
     return out
 
 
-def _plot(fn: Callable, result: Any, plot_dir: str, name: str) -> str:
+def _plot(fn: Callable[[Any, str], object], result: Any, plot_dir: str, name: str) -> str:
     Path(plot_dir).mkdir(parents=True, exist_ok=True)
     path = str(Path(plot_dir) / name)
     fn(result, path)
     return path
 
 
-def _gantry_params(cfg: RunConfig):
-    from feed_axis_sim.models.gantry import GantryConfig
-    return GantryConfig.from_mapping(cfg.sections).plant
+def _gantry_params(cfg: RunConfig) -> GantryParams:
+    from feed_axis_sim.models.gantry_params import GantryConfig
+    plant: GantryParams = GantryConfig.from_mapping(cfg.sections).plant
+    return plant
 
 
-def _gantry_modes(cfg: RunConfig, plot_dir: str | None) -> dict:
+def _gantry_modes(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
     from feed_axis_sim.analysis.gantry_studies import gantry_modes, plot_modes
     _need(cfg, "gantry", "gantry-modes")
     res = gantry_modes(_gantry_params(cfg))
@@ -64,7 +71,7 @@ def _gantry_modes(cfg: RunConfig, plot_dir: str | None) -> dict:
     return out
 
 
-def _gantry_coupling(cfg: RunConfig, plot_dir: str | None) -> dict:
+def _gantry_coupling(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
     from feed_axis_sim.analysis.gantry_studies import gantry_coupling, plot_coupling
     _need(cfg, "gantry", "gantry-coupling")
     res = gantry_coupling(_gantry_params(cfg))
@@ -74,7 +81,7 @@ def _gantry_coupling(cfg: RunConfig, plot_dir: str | None) -> dict:
     return out
 
 
-def _identify_gantry_study(cfg: RunConfig, plot_dir: str | None) -> dict:
+def _identify_gantry_study(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
     return identify("gantry", cfg)
 
 
@@ -85,10 +92,18 @@ def _studies() -> dict[str, Study]:
 
 
 def study_names() -> list[str]:
+    """The names ``feed-axis-sim study`` accepts, sorted."""
     return sorted(_studies())
 
 
-def run(name: str, cfg: RunConfig, plot_dir: str | None = None) -> dict:
+def run(name: str, cfg: RunConfig, plot_dir: str | None = None) -> dict[str, Any]:
+    """Run the study ``name`` on ``cfg`` (plots into ``plot_dir`` when given); its JSON-able result.
+
+    Raises
+    ------
+    ParameterError
+        An unknown study (with the nearest name), or a study for another machine.
+    """
     studies = _studies()
     if name not in studies:
         import difflib
@@ -98,13 +113,23 @@ def run(name: str, cfg: RunConfig, plot_dir: str | None = None) -> dict:
     return studies[name](cfg, plot_dir)
 
 
-def identify(name: str, cfg: RunConfig) -> dict:
-    """Identify what a paper leaves out against its published result."""
+def identify(name: str, cfg: RunConfig) -> dict[str, Any]:
+    """Identify what a paper leaves out against its published result.
+
+    Returns
+    -------
+    dict
+        ``values`` (dotted parameter name -> identified value, SI), ``residuals`` (one dict per
+        target: the paper's and the model's value), and what the identification adds.
+    """
     if name in ("servo-axis", "servo_axis"):
         from feed_axis_sim.analysis.servo_modal import F1_PAPER_HZ, identify_support_stiffness
         from feed_axis_sim.sim.machines import build_machine
+        from feed_axis_sim.sim.servo_axis import ServoAxisMachine
         _need(cfg, "servo_axis", name)
-        k, f1 = identify_support_stiffness(build_machine(cfg).params.plant)
+        machine = build_machine(cfg)
+        assert isinstance(machine, ServoAxisMachine)     # _need checked the machine
+        k, f1 = identify_support_stiffness(machine.params.plant)
         return {"values": {"plant.screw.k_S_A": k},
                 "residuals": [{"target": "first natural frequency at mid-stroke [Hz]",
                                "paper": F1_PAPER_HZ, "model": f1}]}
@@ -122,13 +147,14 @@ def identify(name: str, cfg: RunConfig) -> dict:
     if name in ("gantry", "identify-gantry"):
         from feed_axis_sim.analysis.gantry_studies import identify_gantry
         _need(cfg, "gantry", name)
-        r = identify_gantry(_gantry_params(cfg))
-        return {"values": dict(r.values), "residuals": [dict(x) for x in r.residuals],
-                "max_abs_residual_pct": r.max_abs_residual_pct}
+        fit = identify_gantry(_gantry_params(cfg))
+        return {"values": dict(fit.values), "residuals": [dict(x) for x in fit.residuals],
+                "max_abs_residual_pct": fit.max_abs_residual_pct}
     raise ParameterError("", f"unknown identification '{name}': servo-axis, servo-table1, stepper-stage, gantry")
 
 
-def format_identification(name: str, result: dict) -> str:
+def format_identification(name: str, result: dict[str, Any]) -> str:
+    """The plain-text view of an :func:`identify` result."""
     lines = [f"identified ({name}):"]
     lines += [f"  {k:36s} {v:.6g}" for k, v in result["values"].items()]
     lines.append("residuals:")
@@ -138,7 +164,7 @@ def format_identification(name: str, result: dict) -> str:
     return "\n".join(lines)
 
 
-def print_table(name: str, result: dict) -> None:
+def print_table(name: str, result: dict[str, Any]) -> None:
     """A plain-text view of a study's JSON (rows as a table, the rest as key: value)."""
     rows = result.get("rows")
     if rows:

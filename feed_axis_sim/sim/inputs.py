@@ -28,23 +28,34 @@ clock's reach costs at most that long, not the run.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
+import numpy.typing as npt
 
+from feed_axis_sim.sim.records import CommandSample, PulseTrainSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import speed_channels
-from feed_axis_sim.sim.records import PulseTrainSample, StateSample
 
 __all__ = ["InputCheck", "SequenceCheck"]
 
 
-def _finite(values: Any) -> bool:
+class _Sequenced(Protocol):
+    @property
+    def stamp_ns(self) -> int: ...
+
+    @property
+    def seq(self) -> int: ...
+
+
+def _finite(values: npt.ArrayLike) -> bool:
     return bool(np.all(np.isfinite(np.asarray(values, dtype=float))))
 
 
 class InputCheck:
     """Structural checks of incoming samples against one machine (see module docstring)."""
 
+    # any machine of sim.machines: beyond the Machine protocol it reads plant_model,
+    # voltage_limits() and axis_names (optional), which each machine class has
     def __init__(self, machine: Any) -> None:
         self.machine_name = machine.name
         axes = tuple(getattr(machine, "axis_names", ()) or ())
@@ -68,7 +79,7 @@ class InputCheck:
         self.tick_ns = {"setpoint": 1_000_000_000 // rates.setpoint_hz, "control": 1_000_000_000 // rates.control_hz}
         self.state_lengths = {k: int(np.size(v)) for k, v in ref.fields().items() if isinstance(v, np.ndarray)}
 
-    def setpoint(self, sp: Any) -> str:
+    def setpoint(self, sp: SetpointSample | PulseTrainSample) -> str:
         """"" when the stage can use ``sp``, else the reason (``kind: detail``)."""
         if sp.stamp_ns != sp.seq * self.tick_ns["setpoint"]:
             return _stamp_reason(sp, self.tick_ns["setpoint"])
@@ -87,11 +98,12 @@ class InputCheck:
         return ""
 
     def state(self, st: StateSample) -> str:
+        """"" when the stage can use ``st``, else the reason (``kind: detail``)."""
         if st.stamp_ns != st.seq * self.tick_ns["control"]:
             return _stamp_reason(st, self.tick_ns["control"])
         if st.machine != self.machine_name:
             return f"wrong machine: {st.machine[:40]!r} (this is {self.machine_name})"
-        values = []
+        values: list[npt.ArrayLike] = []
         for f, n in self.state_lengths.items():
             v = getattr(st, f)
             size = v.size if isinstance(v, np.ndarray) else np.size(v)
@@ -104,7 +116,8 @@ class InputCheck:
             return f"not finite: {bad}"
         return ""
 
-    def command(self, cmd: Any) -> str:
+    def command(self, cmd: CommandSample) -> str:
+        """"" when the plant can apply ``cmd``, else the reason (``kind: detail``)."""
         if cmd.stamp_ns != cmd.seq * self.tick_ns["control"]:
             return _stamp_reason(cmd, self.tick_ns["control"])
         if tuple(cmd.channel_names) != self.channels:
@@ -128,7 +141,7 @@ class InputCheck:
         return ""
 
 
-def _stamp_reason(rec: Any, tick_ns: int) -> str:
+def _stamp_reason(rec: _Sequenced, tick_ns: int) -> str:
     return f"stamp not of its seq: {rec.stamp_ns} ns for seq {rec.seq} (expected {rec.seq * tick_ns} ns)"
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import Field, dataclass, fields as dc_fields
 from typing import Any, ClassVar
 
-import numpy as np
+from feed_axis_sim.typing import FloatArray
 
 __all__ = ["SetpointSample", "PulseTrainSample", "CommandSample", "StateSample", "DeviationSample", "StatusSample",
            "TOPIC_TYPES"]
@@ -71,15 +71,15 @@ class StateSample(_Record):
     stamp_ns: int
     seq: int
     machine: str
-    x: np.ndarray
-    axis_position: np.ndarray
-    axis_velocity: np.ndarray
-    motor_speed: np.ndarray
-    motor_current: np.ndarray
-    motor_torque: np.ndarray
-    load_position: np.ndarray
-    electrical_power: np.ndarray
-    energy_motoring: np.ndarray
+    x: FloatArray
+    axis_position: FloatArray
+    axis_velocity: FloatArray
+    motor_speed: FloatArray
+    motor_current: FloatArray
+    motor_torque: FloatArray
+    load_position: FloatArray
+    electrical_power: FloatArray
+    energy_motoring: FloatArray
 
 
 @dataclass(frozen=True)
