@@ -1,7 +1,8 @@
 """Soak: the servo-axis suite in realtime for N minutes (default 30), recorded, sampled every
-``--interval`` s: the resident memory (RSS) of each node process (/proc) and the loop
-statistics each node reports on /diagnostics over the last second (``window_*``: period
-mean, p99, max, overruns). Not in CI, not in ``make bench``'s default set:
+``--interval`` s: the resident memory (RSS) of each node process (/proc; the realtime profile
+runs composed, so that is the one ``suite_container`` process) and the loop statistics each
+node reports on /diagnostics over the last second (``window_*``: period mean, p99, max,
+overruns). Not in CI, not in ``make bench``'s default set:
 
     .venv/bin/python bench/soak.py [--minutes 30] [--interval 20] [--smoke]
     .venv/bin/python bench/run_all.py --only soak [--smoke]
@@ -23,6 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
@@ -98,7 +100,7 @@ def main() -> int:
                 latest[st.name.rsplit("/", 1)[-1]] = {kv.key: kv.value for kv in st.values}
 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
-        samples: list[dict] = []
+        samples: list[dict[str, Any]] = []
         windows: dict[str, list[dict[str, float]]] = {n: [] for n in LOOP_NODES}
         seen_window: dict[str, str] = {}
         t0 = None
@@ -121,7 +123,7 @@ def main() -> int:
                     next_sample = now + 1.0       # the first sample once every loop runs
                     continue
                 t0 = t0 if t0 is not None else now
-                s = {"t": now - t0, "rss": {n: rss_mb(p) for n, p in pids.items()}, "load": os.getloadavg()[0]}
+                s: dict[str, Any] = {"t": now - t0, "rss": {n: rss_mb(p) for n, p in pids.items()}, "load": os.getloadavg()[0]}
                 for n in LOOP_NODES:
                     if windows[n]:
                         w = windows[n][-1]

@@ -24,6 +24,7 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 # as the workers run (distributed's pre-spawn environment) and as bench/run_all.py runs: one BLAS thread
 for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -88,7 +89,7 @@ def main() -> None:
         t_start = time.perf_counter() - t0
         eng.client.run(_warm)
         jobs = plan.jobs(variants, workers)
-        rows: list = []
+        rows: list[Any] = []
         t0 = time.perf_counter()
         eng.map(run_chunk, jobs, lambda job, rr: rows.extend(rr), lambda job, err: rows.append(err))
         dask_s = time.perf_counter() - t0
