@@ -11,7 +11,10 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
+import typing
 from typing import Any, Iterator
+
+import numpy as np
 
 __all__ = ["FieldKind", "field_plan", "record_items"]
 
@@ -25,12 +28,12 @@ class FieldKind(enum.Enum):
     ARRAY = "array"         #: np.ndarray -> float64[] (bit-exact)
 
 
-def _kind(annotation: Any) -> FieldKind:
-    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
-    if "ndarray" in text:
+def _kind(hint: Any) -> FieldKind:
+    origin = typing.get_origin(hint) or hint
+    if isinstance(origin, type) and issubclass(origin, np.ndarray):
         return FieldKind.ARRAY
-    if text.startswith("tuple"):
-        return FieldKind.STRINGS if "str" in text else FieldKind.FLOATS
+    if origin is tuple:
+        return FieldKind.STRINGS if str in typing.get_args(hint) else FieldKind.FLOATS
     return FieldKind.SCALAR
 
 
@@ -40,7 +43,8 @@ def field_plan(rec_cls: type) -> tuple[tuple[str, FieldKind], ...]:
 
     Cached per class: the conversions run for every message on the nodes' critical path.
     """
-    return tuple((f.name, _kind(f.type)) for f in dataclasses.fields(rec_cls) if f.name != "stamp_ns")
+    hints = typing.get_type_hints(rec_cls)          # the annotations resolved (aliases included)
+    return tuple((f.name, _kind(hints[f.name])) for f in dataclasses.fields(rec_cls) if f.name != "stamp_ns")
 
 
 def record_items(rec: Any) -> Iterator[tuple[str, FieldKind, Any]]:

@@ -31,6 +31,8 @@ __all__ = ["BagWriter", "run_info", "record_to_message", "repair", "check_record
 CHUNK_SIZE = 2**20
 #: the rosbag2 metadata.yaml format written
 ROSBAG2_VERSION = 9
+#: the wall clock of the flush interval [s]
+_clock = time.monotonic
 
 
 def run_info(machine: str, clock_mode: str, sections: Mapping[str, Any], rates: Mapping[str, Any],
@@ -145,7 +147,7 @@ class BagWriter:
         self.counts = {name: 0 for name in topics}
         self._t_min, self._t_max = 2**63 - 1, 0
         self.flush_interval = flush_interval
-        self._last_flush = time.monotonic()
+        self._last_flush = _clock()
 
     @property
     def closed(self) -> bool:
@@ -169,7 +171,7 @@ class BagWriter:
             raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
         self.counts[topic] += 1
         self._t_min, self._t_max = min(self._t_min, t), max(self._t_max, t)
-        if time.monotonic() - self._last_flush > self.flush_interval:
+        if _clock() - self._last_flush > self.flush_interval:
             self.flush()
 
     def flush(self) -> None:
@@ -179,7 +181,7 @@ class BagWriter:
                 self._writer.flush()
             except OSError as err:
                 raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
-        self._last_flush = time.monotonic()
+        self._last_flush = _clock()
 
     def _metadata(self) -> dict[str, Any]:
         count = sum(self.counts.values())
