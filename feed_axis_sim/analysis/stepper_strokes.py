@@ -77,12 +77,14 @@ class StrokeStudy:
     dt: float
 
     def get(self, model: str, stroke_um: float) -> StrokeSeries:
+        """The record of ``model`` ("refined", "conventional") at ``stroke_um`` [µm]; KeyError if none."""
         for s in self.series:
             if s.model == model and abs(s.stroke_um - stroke_um) < 1e-9:
                 return s
         raise KeyError((model, stroke_um))
 
     def row(self, model: str, stroke_um: float) -> dict[str, Any]:
+        """The table row (:func:`velocity_features`) of ``model`` at ``stroke_um`` [µm]; KeyError if none."""
         for r in self.rows:
             if r["model"] == model and abs(r["stroke_um"] - stroke_um) < 1e-9:
                 return r
@@ -230,6 +232,8 @@ def stepper_strokes(params: StepperStageParams | None = None,
 
 @dataclass(frozen=True)
 class IdentificationResult:
+    """What :func:`identify_unknowns` found: the parameters, the fit against the targets."""
+
     params: StepperStageParams
     values: dict[str, float]         # "group.field" -> identified value (SI)
     achieved: dict[str, float]       # target name -> model value [mm/s]

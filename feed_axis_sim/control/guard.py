@@ -107,6 +107,8 @@ class LimitsParams:
 
 @dataclass(frozen=True)
 class GuardedSetpoint:
+    """The setpoint the drive gets: x [m], v [m/s], a [m/s^2], and what the guard did."""
+
     x: float
     v: float
     a: float

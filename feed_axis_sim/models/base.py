@@ -37,7 +37,8 @@ class Plant(Protocol):
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
 
-    def initial_state(self) -> FloatArray: ...
+    def initial_state(self) -> FloatArray:
+        """The state at the start of a run, shape (n_states,)."""
 
     def derivatives(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """f(x, u): the model's equations, for reference solvers (solve_ivp) and tests."""
@@ -45,7 +46,8 @@ class Plant(Protocol):
     def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Advance the state by h with the input u held (zero-order hold)."""
 
-    def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals: ...
+    def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals:
+        """What the drive measures at state ``x`` with input ``u``."""
 
     def electrical_power(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Electrical input power per motor [W] (cheap: the plant stage calls it every step)."""

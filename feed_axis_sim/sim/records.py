@@ -33,6 +33,8 @@ class _Record:
 
 @dataclass(frozen=True)
 class SetpointSample(_Record):
+    """Per-axis setpoint at a setpoint tick: position [m], velocity [m/s], acceleration [m/s^2]."""
+
     stamp_ns: int
     seq: int
     axis_names: tuple[str, ...]
@@ -56,6 +58,8 @@ class PulseTrainSample(_Record):
 
 @dataclass(frozen=True)
 class CommandSample(_Record):
+    """The drive command of a control tick: a voltage [V] (or a speed setpoint [rad/s]) per channel."""
+
     stamp_ns: int
     seq: int
     channel_names: tuple[str, ...]
@@ -68,6 +72,8 @@ class CommandSample(_Record):
 
 @dataclass(frozen=True)
 class StateSample(_Record):
+    """The plant's state and drive signals at a control tick (SI, arrays per axis or motor)."""
+
     stamp_ns: int
     seq: int
     machine: str
@@ -84,6 +90,8 @@ class StateSample(_Record):
 
 @dataclass(frozen=True)
 class DeviationSample(_Record):
+    """The TCP deviation at a monitor tick: X, Y, Z [m] split into following and structural parts."""
+
     stamp_ns: int
     seq: int
     nominal: tuple[float, float, float]
@@ -99,6 +107,8 @@ class DeviationSample(_Record):
 
 @dataclass(frozen=True)
 class StatusSample(_Record):
+    """A node's run status (``state`` one of STARTING, RUNNING, DONE, FAULT)."""
+
     STARTING = 0
     RUNNING = 1
     DONE = 2
