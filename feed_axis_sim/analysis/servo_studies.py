@@ -17,10 +17,10 @@ Computing and plotting are separate (``plot_*`` functions, matplotlib Agg).
   cycle for the 20 kv of Table 1, the cost C(kv) of eq. (22) and the optimal kv; Table 1
   itself with its C recomputed by the same function.
 
-The kv sweep and the FRF run many closed loops at once: :func:`_step_many` advances an
-``(R, 13)`` state array with the plant's own ETD2 matrices (one grid node per row) and
-:func:`run_closed_loop_many` mirrors the batch schedule (:func:`feed_axis_sim.sim.schedule.run_batch`)
-and the controller (:class:`feed_axis_sim.control.cascade.CascadeController`) row by row.
+The kv sweep and the FRF run many closed loops at once: :func:`run_closed_loop_many` steps R
+rows of the one controller (:func:`feed_axis_sim.control.cascade.cascade_update`) and the one
+plant update (:meth:`BallScrewAxis.advance` on (13, R) states) in the batch schedule's order;
+the batch run and the nodes call the same functions with R = 1.
 """
 from __future__ import annotations
 
@@ -36,11 +36,12 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from feed_axis_sim.analysis.frf import WelchH1
 from feed_axis_sim.analysis.servo_modal import (STIFFNESS_PARAMETERS, modal_analysis,
                                                 stiffness_sensitivity)
-from feed_axis_sim.models.ballscrew_axis import (DOF_NAMES, SPRING_NAMES, BallScrewAxis,
-                                                 BallScrewAxisParams, FrictionParams, stiffness_matrix)
-from feed_axis_sim.models.base import DivergenceError
+from feed_axis_sim.control.cascade import CascadeParams, cascade_update
+from feed_axis_sim.models.ballscrew_axis import (DOF_NAMES, SPRING_NAMES, BallScrewAxis, BallScrewAxisParams,
+                                                 stiffness_matrix)
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, ParameterError, RunConfig
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
@@ -50,7 +51,7 @@ __all__ = [
     "ClosedLoopRun", "run_closed_loop_many", "cycle_setpoints", "analytic_closed_loop_frf",
     "loop_spectral_radius",
     "study_modal", "study_support_stiffness", "study_frf", "study_kv_sweep",
-    "kv_sweep", "frf_estimate", "lumped_spring_sweep",
+    "kv_sweep", "lumped_spring_sweep",
     "plot_modal", "plot_support_stiffness", "plot_frf", "plot_kv_sweep",
 ]
 
@@ -112,195 +113,7 @@ def cost_function(err: Sequence[float], ener: Sequence[float], tau: Sequence[flo
     return e / e.max() - E.min() / E - t.min() / t
 
 
-# --- vectorised plant step (mirrors BallScrewAxis.step) -----------------------------------------
-
-class _ManyStepper:
-    """ETD2RK for R rows at once, on a (18, R) work array Z = [x (13); V_a; n0 (4)].
-
-    The algebra of :meth:`BallScrewAxis.step` row for row, with the plant's own node
-    matrices (from :meth:`BallScrewAxis._discretisation`, filled lazily per grid node) merged
-    so that one step costs four small GEMMs and ~50 array operations whatever R is:
-
-    * the remainder of ``BallScrewAxis._remainder`` is computed as m = (f23, f0, f_x2, T_f)
-      with f23 = (k23T(x2) - k23T(node)) (Δ23T + b dΔ23T/dt), f0 = (k0A(x2) - k0A(node))
-      (x0 + b dx0/dt), f_x2 = ½ Σ s k² Δ² (the force -∂V/∂x2), T_f the friction torque;
-      the generalised forces on (θ2, θ3, x0, x2) are n = E m, with E folded into G1, G2;
-    * a = [Φ | g_u | G1 E] Z, x_new = a + G2 E (m(a) - m(x)).
-
-    Only the summation order differs from the scalar step (round-off: see
-    ``test_vectorised_row_equals_the_scalar_batch_run``).
-    """
-
-    # n = E m: (-f23, f23 - T_f, -f0, f_x2) from m = (f23, f0, f_x2, T_f)
-    _E = np.array([[-1.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, -1.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
-
-    def __init__(self, plant: BallScrewAxis, h: float) -> None:
-        self.plant, self.h = plant, h
-        p = plant.p
-        self.lo = -8
-        n = int(round(p.screw.stroke / plant.grid_step)) + 17
-        self.W = np.zeros((n, 13, 18))
-        self.G2E = np.zeros((n, 13, 4))
-        self.kn = np.zeros((n, 2, 1))
-        self.filled = np.zeros(n, dtype=bool)
-        b = plant.b
-        # linear combinations of the state the remainder needs: x2, Δ23T + b dΔ23T/dt,
-        # x0 + b dx0/dt, Δ23T, x0, dθ3/dt
-        P = np.zeros((6, 18))
-        P[0, 4] = 1.0
-        P[1, [1, 2, 7, 8]] = 1.0, -1.0, b, -b
-        P[2, [3, 9]] = 1.0, b
-        P[3, [1, 2]] = 1.0, -1.0
-        P[4, 3] = 1.0
-        P[5, 8] = 1.0
-        self.P, self.P13 = P, np.ascontiguousarray(P[:, :13])
-        self.L_a = p.screw.L_a
-        self.C = np.array([[plant._c23], [plant._c0]])
-        self.S = np.array([[plant._s23], [plant._s0]])
-        self.S_half = 0.5 * self.S
-        self.fp = p.friction
-        self.grid_step = plant.grid_step
-        self._node: np.ndarray | None = None
-        self._m = np.empty((4, 0))
-
-    def buffers(self, R: int) -> None:
-        """Preallocate the remainder buffer for R rows."""
-        self._m = np.empty((4, R))
-
-    def _fill(self, i: int) -> None:
-        Phi, g_u, G1, G2, kn = self.plant._discretisation(i + self.lo, self.h)
-        self.W[i, :, 0:13] = Phi
-        self.W[i, :, 13] = g_u
-        self.W[i, :, 14:18] = G1 @ self._E
-        self.G2E[i] = G2 @ self._E
-        self.kn[i, :, 0] = kn
-        self.filled[i] = True
-
-    def prefill(self, x2_min: float, x2_max: float) -> None:
-        """Compute the node matrices for nut positions x2_min .. x2_max (± one node) up front."""
-        lo = max(int(round(x2_min / self.grid_step)) - 1 - self.lo, 0)
-        hi = min(int(round(x2_max / self.grid_step)) + 1 - self.lo, len(self.filled) - 1)
-        for i in range(lo, hi + 1):
-            if not self.filled[i]:
-                self._fill(i)
-
-    def select(self, x2: np.ndarray) -> None:
-        """Pick each row's grid node from its nut position x2 (as ``int(round(x2 / grid))``)."""
-        node = np.rint(x2 / self.grid_step)           # round half to even, as round()
-        if self._node is not None and (node == self._node).all():
-            return
-        self._node = node
-        idx = node.astype(np.int64) - self.lo
-        if idx.min() < 0 or idx.max() >= len(self.filled):
-            raise DivergenceError(f"servo axis left the travel (nut at {x2.min():.4g}..{x2.max():.4g} m)")
-        for i in np.unique(idx):
-            if not self.filled[i]:
-                self._fill(int(i))
-        if idx.min() == idx.max():
-            i = int(idx[0])
-            self.one = (self.W[i], self.G2E[i], self.kn[i])
-        else:
-            self.one = None
-            self.rows = (self.W[idx], self.G2E[idx], self.kn[idx][:, :, 0].T)
-
-    def remainder(self, X: np.ndarray, kn: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """m = (f23, f0, f_x2, T_f) of the (≥13, R) states X into ``out`` (4, R)."""
-        lin = self.P13 @ X[0:13]
-        k = (lin[0] + self.L_a) * self.S
-        k += self.C
-        np.reciprocal(k, out=k)                        # k23T, k0A at each row's x2
-        np.multiply(k - kn, lin[1:3], out=out[0:2])
-        q = k * lin[3:5]
-        q *= q
-        q *= self.S_half
-        np.add(q[0], q[1], out=out[2])
-        out[3] = _friction_many(self.fp, self.plant, lin[5])
-        return out
-
-    def step(self, Z: np.ndarray) -> None:
-        """One step in place: Z[0:13] <- x_new (Z[13] = V_a held)."""
-        self.select(Z[4])
-        if self.one is not None:
-            W, G2E, kn = self.one
-            self.remainder(Z, kn, Z[14:18])
-            a = W @ Z
-            m = self.remainder(a, kn, self._m if self._m.shape[1] == Z.shape[1] else np.empty((4, Z.shape[1])))
-            m -= Z[14:18]
-            np.add(a, G2E @ m, out=Z[0:13])
-        else:
-            W, G2E, kn = self.rows
-            self.remainder(Z, kn, Z[14:18])
-            a = np.einsum("rij,jr->ir", W, Z)
-            m = self.remainder(a, kn, np.empty((4, Z.shape[1])))
-            m -= Z[14:18]
-            np.add(a, np.einsum("rij,jr->ir", G2E, m), out=Z[0:13])
-
-    def check(self, Z: np.ndarray) -> None:
-        """The scalar step's divergence test, on every row."""
-        if not (np.abs(Z[6]).max() < self.plant._speed_limit and np.isfinite(Z[12]).all()):
-            r = int(np.argmax(~(np.abs(Z[6]) < self.plant._speed_limit) | ~np.isfinite(Z[12])))
-            raise DivergenceError(f"servo axis (row {r}) diverged at motor speed {Z[6, r]:.3g} rad/s: "
-                                  "lower the velocity-loop gains (k_p, k_i) or kv, or shorten the plant step")
-
-
-def _friction_many(fp: FrictionParams, plant: BallScrewAxis, w: np.ndarray) -> np.ndarray:
-    """T_f(dθ3/dt) per row [N m]: the scalar friction's algebra on an array."""
-    if fp.model == "none":
-        return np.zeros_like(w)
-    if fp.model == "stribeck":
-        # (T_c + (T_s - T_c) exp(-(|w|/ω_s)^δ)) tanh(w/ω_eps) + b_v w, in place where possible
-        if fp.delta == 2.0:
-            a = w * w
-            a *= -1.0 / (fp.omega_s * fp.omega_s)
-        else:
-            a = np.abs(w) / fp.omega_s
-            a **= fp.delta
-            np.negative(a, out=a)
-        np.exp(a, out=a)
-        a *= fp.T_s - fp.T_c
-        a += fp.T_c
-        t = w * (1.0 / fp.omega_eps)
-        a *= np.tanh(t, out=t)
-        if fp.b_v:
-            a += fp.b_v * w
-        return a
-    return np.array([plant.friction_torque(float(v)) for v in w])     # table: rare, scalar path
-
-
-def _step_many(plant: BallScrewAxis, X: np.ndarray, U: np.ndarray, h: float,
-               stepper: _ManyStepper | None = None) -> np.ndarray:
-    """Advance R independent plant states by h with the voltages U held: ETD2RK.
-
-    Row for row the algebra of :meth:`BallScrewAxis.step` (grid node of each row's own nut
-    position, the same Φ, g_u, G1, G2 matrices, the same remainder forces); only the
-    summation order of the products differs (round-off).
-
-    Parameters
-    ----------
-    plant : BallScrewAxis
-    X : ndarray, shape (R, 13)
-        States (the DOFs of eq. 16, their rates, i_a).
-    U : ndarray, shape (R,)
-        Armature voltages V_a [V], held over the step.
-    h : float
-        Step [s].
-    stepper : _ManyStepper, optional
-        Node-matrix cache for this plant and h (built when omitted).
-
-    Returns
-    -------
-    ndarray, shape (R, 13)
-    """
-    st = _ManyStepper(plant, h) if stepper is None else stepper
-    Z = np.zeros((18, X.shape[0]))
-    Z[0:13] = X.T
-    Z[13] = U
-    st.step(Z)
-    st.check(Z)
-    return Z[0:13].T.copy()
-
-
-# --- vectorised closed loop (mirrors run_batch + CascadeController) -------------------------------
+# --- R closed loops (the batch schedule's order, the one plant and controller) ---------------------
 
 @dataclass(frozen=True)
 class ClosedLoopRun:
@@ -443,12 +256,13 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
                          k_FF: float | Sequence[float] | np.ndarray | None = None,
                          k_p: float | Sequence[float] | np.ndarray | None = None,
                          k_i: float | Sequence[float] | np.ndarray | None = None) -> ClosedLoopRun:
-    """R closed loops stepped together: the batch schedule with the cascade controller per row.
+    """R closed loops of one machine stepped together, one row per gain set.
 
-    Mirrors :func:`run_batch` (state k observed, command k from the held setpoint and state k,
-    plant advanced over the period with the command held, ``plant_substeps`` steps) and
-    :meth:`CascadeController.update` (P + FF position loop, PI velocity loop on the motor
-    speed, voltage window of the current limit, conditional integration) row for row.
+    The order of :func:`~feed_axis_sim.sim.schedule.run_batch` (state k observed, command k
+    from the held setpoint and state k, the plant advanced over the period with command k
+    held, ``plant_substeps`` steps), through the same functions the batch run and the nodes
+    call with R = 1: :func:`~feed_axis_sim.control.cascade.cascade_update` for the
+    controller and :meth:`BallScrewAxis.advance` for the plant, on R rows.
 
     Parameters
     ----------
@@ -469,56 +283,37 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
     T, h, sub = rates.control_period, rates.plant_step, rates.plant_substeps
     g = machine.params.controller
     m = machine.params.plant.motor
-    kv = np.asarray(kv_per_min, dtype=float) * KV_PER_MIN_TO_PER_S
+    kv = np.asarray(kv_per_min, dtype=float).reshape(-1)
     R = kv.size
     k_ff, kp, ki = (np.broadcast_to(np.asarray(d if v is None else v, dtype=float), (R,))
                     for v, d in ((k_FF, g.k_FF), (k_p, g.k_p), (k_i, g.k_i)))
+    gains = [dataclasses.replace(g, kv_per_min=float(kv[r]), k_FF=float(k_ff[r]), k_p=float(kp[r]),
+                                 k_i=float(ki[r])) for r in range(R)]
+    law = CascadeParams.of(gains, plant.h_screw, T, m.R, m.k_e, m.i_max)
     N = x_ref.shape[0]
-    xr = np.broadcast_to(x_ref.reshape(N, -1), (N, R))
-    vr = np.broadcast_to(v_ref.reshape(N, -1), (N, R))
-    hs = plant.h_screw
-    encoder = plant.p.position_feedback != "linear_scale"
-    emf_k, window = m.k_e, m.R * m.i_max
+    xr = np.ascontiguousarray(np.broadcast_to(x_ref.reshape(N, -1), (N, R)))
+    vr = np.ascontiguousarray(np.broadcast_to(v_ref.reshape(N, -1), (N, R)))
     t_setup = time.perf_counter()
-    stepper = _ManyStepper(plant, h)
-    stepper.buffers(R)
-    stepper.prefill(float(xr.min()), float(xr.max()))      # the plant's own e^{Ah} per 5 mm node
+    # the plant's own e^{Ah} per grid node along the setpoints' travel, before the clock starts
+    for node in range(int(round(xr.min() / plant.grid_step)) - 1, int(round(xr.max() / plant.grid_step)) + 2):
+        plant._discretisation(node, h)
     t_setup = time.perf_counter() - t_setup
 
-    Z = np.zeros((18, R))                # [x (13); V_a; remainder (4)] per column
-    Z[0:13] = (plant.initial_state() if x_init is None else x_init)[:, None]
-    I = np.zeros(R)                      # velocity-loop integrators ∫ e dt [rad]
+    X = np.repeat((plant.initial_state() if x_init is None else x_init)[:, None], R, axis=1)
+    I = np.zeros(R)                      # the velocity loops' integrators ∫ e dt [rad]
     xs = np.zeros((N, R, 13))
     Vs = np.zeros((N, R))
     sat = np.zeros((N, R), dtype=bool)
-    x3f = np.zeros((N * sub + 1, R))
-    if_ = np.zeros((N * sub + 1, R))
-    x3f[0], if_[0] = Z[5], Z[12]
+    fine = np.zeros((N * sub + 1, 2, R))        # slide x3 and current i_a at every plant step
+    fine[0] = X[[5, 12]]
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(N):
-        xs[k] = Z[0:13].T
-        x_meas = hs * Z[0] if encoder else Z[5]
-        omega = Z[6]
-        # CascadeController.update, row-wise
-        e_x = xr[k] - x_meas
-        omega_ref = (kv * e_x + k_ff * vr[k]) / hs
-        e = omega_ref - omega
-        v_unsat = kp * e + ki * I
-        emf = emf_k * omega
-        V = np.minimum(np.minimum(np.maximum(np.maximum(v_unsat, -g.V_max), emf - window), g.V_max),
-                       emf + window)
-        sat[k] = V != v_unsat
-        integrate = ~sat[k] | (np.copysign(1.0, e) != np.copysign(1.0, v_unsat))
-        I = np.where(integrate, I + e * T, I)
+        xs[k] = X.T
+        I, V, sat[k] = cascade_update(law, I, xr[k], vr[k], plant.measured_positions(X), X[6])
         Vs[k] = V
-        Z[13] = V
-        j = k * sub
-        for s in range(1, sub + 1):
-            stepper.step(Z)
-            x3f[j + s], if_[j + s] = Z[5], Z[12]
-        stepper.check(Z)
-    y = hs * xs[:, :, 0] if encoder else xs[:, :, 5]
-    return ClosedLoopRun(T, h, xs, Vs, np.array(xr), np.array(vr), y, sat, x3f, if_, time.perf_counter() - t0,
+        X, _, fine[k * sub + 1:(k + 1) * sub + 1] = plant.advance(X, V[None, :], h, sub, trace=(5, 12))
+    y = plant.measured_positions(xs.transpose(0, 2, 1))
+    return ClosedLoopRun(T, h, xs, Vs, xr, vr, y, sat, fine[:, 0], fine[:, 1], time.perf_counter() - t0,
                          time.process_time() - c0, t_setup)
 
 
@@ -743,10 +538,11 @@ def loop_spectral_radius(machine: ServoAxisMachine, delay_periods: int, *, kv_pe
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def frf_estimate(u: np.ndarray, y: np.ndarray, fs: float, nperseg: int
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """H1 = S_uy / S_uu and coherence γ² = |S_uy|² / (S_uu S_yy), Welch-averaged over the
-    segments of every column (Hann window, 50 % overlap).
+def _h1_over_realisations(u: np.ndarray, y: np.ndarray, fs: float, nperseg: int
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """H1 and coherence of :mod:`feed_axis_sim.analysis.frf` over independent realisations:
+    the Welch sums of every column's own segments (Hann, 50 % overlap) added, no segment
+    across two realisations.
 
     Parameters
     ----------
@@ -756,13 +552,25 @@ def frf_estimate(u: np.ndarray, y: np.ndarray, fs: float, nperseg: int
         Sample rate [Hz].
     nperseg : int
         Segment length (frequency resolution fs / nperseg).
+
+    Returns
+    -------
+    f : ndarray (nperseg // 2 + 1,)
+        Frequencies [Hz].
+    H : complex ndarray
+        H1 = S_uy / S_uu [unit of y / unit of u].
+    coherence : ndarray
+        |S_uy|² / (S_uu S_yy) [-].
     """
-    kw = dict(fs=fs, window="hann", nperseg=nperseg, noverlap=nperseg // 2, axis=0, detrend="constant")
-    f, Suu = scipy.signal.welch(u, **kw)
-    _, Syy = scipy.signal.welch(y, **kw)
-    _, Suy = scipy.signal.csd(u, y, **kw)
-    Suu, Syy, Suy = Suu.mean(axis=1), Syy.mean(axis=1), Suy.mean(axis=1)
-    return f, Suy / Suu, np.abs(Suy) ** 2 / (Suu * Syy)
+    total = WelchH1(fs, nperseg)
+    for r in range(u.shape[1]):
+        one = WelchH1(fs, nperseg)
+        one.feed(u[:, r], y[:, r])
+        total.s_uy += one.s_uy
+        total.s_uu += one.s_uu
+        total.s_yy += one.s_yy
+        total.segments += one.segments
+    return total.result()
 
 
 def study_frf(cfg: RunConfig, plot_dir: str | None = None, *, realisations: int = 8,
@@ -812,8 +620,8 @@ def study_frf(cfg: RunConfig, plot_dir: str | None = None, *, realisations: int 
     u = r[n_settle:] - x_mid
     y = run.measured_position[n_settle:] - x_mid
     y3 = run.x[n_settle:, :, 5] - x_mid
-    f, H, coh = frf_estimate(u, y, fs, nperseg)
-    _, H3, coh3 = frf_estimate(u, y3, fs, nperseg)
+    f, H, coh = _h1_over_realisations(u, y, fs, nperseg)
+    _, H3, coh3 = _h1_over_realisations(u, y3, fs, nperseg)
     sel = f > 0
     f, H, coh, H3, coh3 = f[sel], H[sel], coh[sel], H3[sel], coh3[sel]
     an = analytic_closed_loop_frf(machine, f, x_mid)

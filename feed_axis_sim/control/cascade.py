@@ -16,20 +16,34 @@ an armature whose L/R is short against the control period).
 kv is entered in 1/min as the CNC shows it (1000 1/min = 1 (m/min)/mm = 16.67 1/s) and
 converted once here. Anti-windup by conditional integration: the integrator holds while the
 output is saturated and the error drives it further into saturation. The controller is a
-sampled-data system at the control period ``T`` (forward-Euler integrator), so the batch
-schedule and the controller node compute the same numbers. The two loops are separate
-methods: where the drive closes the velocity loop (``rates.drive_velocity_loop_hz``, cyclic
-synchronous velocity), the NC runs :meth:`CascadeController.speed_reference` and the drive
-:meth:`CascadeController.voltage` at its own period.
+sampled-data system at the control period ``T`` (forward-Euler integrator).
+
+The control law is one implementation over R rows (R axes, or R variants of one axis):
+:func:`speed_reference` and :func:`velocity_loop` are pure functions of the parameters
+(:class:`CascadeParams`, one column per row), the integrator state and the inputs, each an
+array of shape (R,); compiled loops over the rows make R = 1 as cheap as scalar code. The
+caller owns the integrator: :class:`CascadeController` for one axis (the nodes, the batch
+schedule), the studies' R-row loop for many. The two loops are separate functions: where
+the drive closes the velocity loop (``rates.drive_velocity_loop_hz``, cyclic synchronous
+velocity), the NC runs the position loop and the drive the velocity loop at its own period.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
 
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, build, spec
 
-__all__ = ["CascadeGains", "CascadeController", "ControlOutput"]
+__all__ = ["CascadeGains", "CascadeController", "CascadeParams", "ControlOutput", "cascade_update",
+           "speed_reference", "velocity_loop"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,13 +56,158 @@ class CascadeGains:
     V_max: float = spec(unit="V", positive=True, runtime=True, doc="armature voltage limit")
 
     @classmethod
-    def from_mapping(cls, mapping: dict, prefix: str = "controller.") -> "CascadeGains":
+    def from_mapping(cls, mapping: dict[str, Any], prefix: str = "controller.") -> "CascadeGains":
         return build(cls, mapping, prefix)
 
     @property
     def kv(self) -> float:
         """kv in SI [1/s]."""
         return self.kv_per_min * KV_PER_MIN_TO_PER_S
+
+
+#: rows of :attr:`CascadeParams.table`, in the compiled loops' order
+_KV, _K_FF, _K_P, _K_I, _V_MAX, _H, _R, _K_E, _I_MAX = range(9)
+
+
+@dataclass(frozen=True)
+class CascadeParams:
+    """The parameters of R cascade loops, one column per row, each field of shape (R,).
+
+    Attributes
+    ----------
+    kv : position-loop gain [1/s]
+    k_FF : velocity feed-forward gain [-]
+    k_p : velocity-loop proportional gain [V s/rad]
+    k_i : velocity-loop integral gain [V/rad]
+    V_max : armature voltage limit [V]
+    h : screw ratio p / 2π [m/rad]
+    R : armature resistance [ohm] (0: no current-limit window)
+    k_e : back-EMF constant [V s/rad]
+    i_max : amplifier current limit [A] (inf: none)
+    T : control period of the loops [s] (one for all rows)
+    """
+
+    kv: FloatArray
+    k_FF: FloatArray
+    k_p: FloatArray
+    k_i: FloatArray
+    V_max: FloatArray
+    h: FloatArray
+    R: FloatArray
+    k_e: FloatArray
+    i_max: FloatArray
+    T: float
+    #: the fields stacked (9, R) for the compiled loops
+    table: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.T <= 0 or np.any(self.h <= 0):
+            raise ValueError("control period and screw ratio must be positive")
+        cols = np.broadcast_arrays(self.kv, self.k_FF, self.k_p, self.k_i, self.V_max, self.h, self.R, self.k_e,
+                                   self.i_max)
+        object.__setattr__(self, "table", np.ascontiguousarray(np.array(cols, dtype=np.float64)))
+
+    @property
+    def rows(self) -> int:
+        """R, the number of loops."""
+        return int(self.table.shape[1])
+
+    @classmethod
+    def of(cls, gains: CascadeGains | Sequence[CascadeGains], h: float | Sequence[float], T: float,
+           R: float | Sequence[float] = 0.0, k_e: float | Sequence[float] = 0.0,
+           i_max: float | Sequence[float] = math.inf) -> "CascadeParams":
+        """The parameters of one loop per gain set; the plant constants per row or shared."""
+        g = [gains] if isinstance(gains, CascadeGains) else list(gains)
+        n = len(g)
+
+        def col(v: float | Sequence[float]) -> FloatArray:
+            return np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy()
+        return cls(kv=np.array([x.kv for x in g]), k_FF=np.array([x.k_FF for x in g]),
+                   k_p=np.array([x.k_p for x in g]), k_i=np.array([x.k_i for x in g]),
+                   V_max=np.array([x.V_max for x in g]), h=col(h), R=col(R), k_e=col(k_e), i_max=col(i_max), T=T)
+
+
+@numba.njit(cache=True)
+def _speed_reference(P: FloatArray, x_ref: FloatArray, v_set: FloatArray, x_meas: FloatArray,
+                     out: FloatArray) -> None:
+    for r in range(P.shape[1]):
+        w = (P[_KV, r] * (x_ref[r] - x_meas[r]) + P[_K_FF, r] * v_set[r]) / P[_H, r]
+        out[r] = 0.0 if math.isnan(w) else w       # an overflowed reference (inf - inf): standstill
+
+
+@numba.njit(cache=True)
+def _velocity_loop(P: FloatArray, T: float, integral: FloatArray, omega_ref: FloatArray, omega: FloatArray,
+                   V: FloatArray, saturated: BoolArray) -> None:
+    for r in range(P.shape[1]):
+        e = omega_ref[r] - omega[r]
+        v_unsat = P[_K_P, r] * e + P[_K_I, r] * integral[r]
+        emf, window = P[_K_E, r] * omega[r], P[_R, r] * P[_I_MAX, r]
+        v = min(max(v_unsat, -P[_V_MAX, r], emf - window), P[_V_MAX, r], emf + window)
+        sat = v != v_unsat
+        V[r], saturated[r] = v, sat
+        # an infinite error (an overflowed reference) saturates this tick, never the integrator
+        if math.isfinite(e) and (not sat or math.copysign(1.0, e) != math.copysign(1.0, v_unsat)):
+            integral[r] += e * T
+
+
+def speed_reference(p: CascadeParams, x_ref: FloatArray, v_set: FloatArray, x_meas: FloatArray) -> FloatArray:
+    """The position loop: ω_ref = (kv (x_ref - x_meas) + k_FF v_set) / h per row.
+
+    Parameters
+    ----------
+    p : CascadeParams
+        R loops.
+    x_ref, v_set, x_meas : ndarray, shape (R,)
+        Position setpoint [m], velocity setpoint [m/s], measured position [m].
+
+    Returns
+    -------
+    ndarray, shape (R,)
+        Speed reference at the motor [rad/s] (0 where it overflowed to NaN).
+    """
+    out = np.empty(p.rows)
+    _speed_reference(p.table, _f64(x_ref), _f64(v_set), _f64(x_meas), out)
+    return out
+
+
+def velocity_loop(p: CascadeParams, integral: FloatArray, omega_ref: FloatArray, omega: FloatArray
+                  ) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """The velocity loop over one period T: PI, voltage limit, current-limit window, conditional integration.
+
+    Parameters
+    ----------
+    p : CascadeParams
+        R loops.
+    integral : ndarray, shape (R,)
+        Integrator state ∫ e dt [rad] before the period (not modified).
+    omega_ref, omega : ndarray, shape (R,)
+        Speed reference and measured motor speed [rad/s].
+
+    Returns
+    -------
+    integral : ndarray, shape (R,)
+        Integrator state after the period [rad].
+    V : ndarray, shape (R,)
+        Armature voltage [V].
+    saturated : ndarray of bool, shape (R,)
+        Whether the voltage limit or the current-limit window clipped it.
+    """
+    I = np.array(integral, dtype=np.float64)
+    V = np.empty(p.rows)
+    sat = np.empty(p.rows, dtype=np.bool_)
+    _velocity_loop(p.table, p.T, I, _f64(omega_ref), _f64(omega), V, sat)
+    return I, V, sat
+
+
+def cascade_update(p: CascadeParams, integral: FloatArray, x_ref: FloatArray, v_set: FloatArray,
+                   x_meas: FloatArray, omega: FloatArray) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """Both loops over one period T (the NC closes the velocity loop): shapes and units as
+    :func:`speed_reference` and :func:`velocity_loop`; returns (integral', V, saturated)."""
+    return velocity_loop(p, integral, speed_reference(p, x_ref, v_set, x_meas), omega)
+
+
+def _f64(a: Any) -> FloatArray:
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,41 +218,53 @@ class ControlOutput:
 
 
 class CascadeController:
-    """One axis. Holds the velocity-loop integrator; everything else is a pure function."""
+    """One axis (R = 1 of the control law): holds its parameters and the velocity-loop integrator."""
 
     def __init__(self, gains: CascadeGains, h: float, T: float, R: float = 0.0,
                  k_e: float = 0.0, i_max: float = math.inf) -> None:
         if T <= 0 or h <= 0:
             raise ValueError("control period and screw ratio must be positive")
-        self.gains = gains
-        self.h = h
-        self.T = T
+        self.h, self.T = h, T
         self.R, self.k_e, self.i_max = R, k_e, i_max
-        self.integral = 0.0      # ∫ e dt [rad]
+        self.gains = gains
+        self._integral = np.zeros(1)      # ∫ e dt [rad]
+        # per-call work arrays: the loops take arrays, the axis has floats
+        self._x = np.zeros(3)
+        self._w = np.zeros(2)
+        self._V = np.zeros(1)
+        self._sat = np.zeros(1, dtype=np.bool_)
+
+    @property
+    def gains(self) -> CascadeGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: CascadeGains) -> None:
+        """New gains from the next period on; the integrator is kept (bumpless)."""
+        self._gains = gains
+        self.params = CascadeParams.of(gains, self.h, self.T, self.R, self.k_e, self.i_max)
+
+    @property
+    def integral(self) -> float:
+        """The velocity-loop integrator ∫ e dt [rad]."""
+        return float(self._integral[0])
 
     def reset(self) -> None:
-        self.integral = 0.0
+        self._integral[0] = 0.0
 
     def speed_reference(self, x_ref: float, v_set: float, x_meas: float) -> float:
         """The position loop: ω_ref = (kv (x_ref - x_meas) + k_FF v_set) / h [rad/s]."""
-        g = self.gains
-        omega_ref = (g.kv * (x_ref - x_meas) + g.k_FF * v_set) / self.h
-        if math.isnan(omega_ref):       # an overflowed reference (inf - inf): command standstill
-            omega_ref = 0.0
-        return omega_ref
+        x = self._x
+        x[0], x[1], x[2] = x_ref, v_set, x_meas
+        _speed_reference(self.params.table, x[0:1], x[1:2], x[2:3], self._w[0:1])
+        return float(self._w[0])
 
     def voltage(self, omega_ref: float, omega: float) -> tuple[float, bool]:
         """The velocity loop, one period T: the armature voltage [V] and whether it saturated."""
-        g = self.gains
-        e = omega_ref - omega
-        v_unsat = g.k_p * e + g.k_i * self.integral
-        emf, window = self.k_e * omega, self.R * self.i_max
-        V = min(max(v_unsat, -g.V_max, emf - window), g.V_max, emf + window)
-        saturated = V != v_unsat
-        # an infinite error (an overflowed reference) saturates this tick, never the integrator
-        if math.isfinite(e) and (not saturated or math.copysign(1.0, e) != math.copysign(1.0, v_unsat)):
-            self.integral += e * self.T
-        return V, saturated
+        w = self._w
+        w[0], w[1] = omega_ref, omega
+        _velocity_loop(self.params.table, self.T, self._integral, w[0:1], w[1:2], self._V, self._sat)
+        return float(self._V[0]), bool(self._sat[0])
 
     def update(self, x_ref: float, v_set: float, x_meas: float, omega: float) -> ControlOutput:
         """Both loops, one period T (the NC closes the velocity loop)."""

@@ -27,7 +27,8 @@ Equations, with the paper's numbers:
 * Friction torque T_f(dθ3/dt) on the screw (hypothesis iii of the paper), see
   :mod:`feed_axis_sim.models.friction`.
 
-Integration (:meth:`BallScrewAxis.step`): exponential time differencing of second order
+Integration (:meth:`BallScrewAxis.advance`, one axis or R rows of states at once, shape
+(13,) or (13, R)): exponential time differencing of second order
 (ETD2RK, Cox & Matthews 2002). The linear part (electrics, M, B, K at a grid node of the
 nut position) is integrated exactly through its matrix exponential; friction and the
 stiffness change between the grid node and the actual nut position form a small
@@ -42,6 +43,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 import scipy.linalg
+from numpy.typing import NDArray
 
 from feed_axis_sim.models.base import DivergenceError, DriveSignals
 from feed_axis_sim.models.friction import stribeck
@@ -56,6 +58,10 @@ DOF_NAMES = ("theta1", "theta2", "theta3", "x0", "x2", "x3")
 STATE_NAMES = DOF_NAMES + tuple(f"d{n}" for n in DOF_NAMES) + ("i_a",)
 #: the five springs of Fig. 9, in the paper's notation
 SPRING_NAMES = ("d12T", "d23T", "d0A", "d12A", "d23A")
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -228,7 +234,7 @@ class BallScrewAxis:
             self._tab_w, self._tab_T = np.ascontiguousarray(tab[:, 0]), np.ascontiguousarray(tab[:, 1])
         else:
             self._tab_w = self._tab_T = np.zeros(1)
-        self._disc: dict[tuple[int, float], tuple] = {}
+        self._tables: dict[float, _NodeTable] = {}      # per plant step h
         # the two position-dependent series stiffnesses as 1/k = c + L_n * slope (eqs. 5, 9)
         sp, d = params.screw, params.driveline
         k_END_T = sp.G * math.pi * d.d_end**4 / 32.0 / d.l_end
@@ -311,94 +317,135 @@ class BallScrewAxis:
         return A
 
     # --- integrator -------------------------------------------------------------------------------
-    def _discretisation(self, node: int, h: float) -> tuple[np.ndarray, ...]:
-        """Φ = e^{Ah}, the input column and the ETD2 matrices at a nut-position grid node."""
-        key = (node, h)
-        d = self._disc.get(key)
-        if d is None:
-            x2n = node * self.grid_step
-            A = self._linear_A(x2n)
-            n = 13
-            # energy-scaled coordinates (sqrt(k) q, sqrt(m) dq, sqrt(L) i) make A ~ ω and keep
-            # the matrix exponential accurate to round-off despite stiffnesses of 1e9 N/m
-            t = np.concatenate([np.sqrt(np.diag(self.K(x2n))), np.sqrt(self.M), [math.sqrt(self.p.motor.L)]])
-            C = np.zeros((3 * n, 3 * n))
-            C[0:n, 0:n] = (t[:, None] * A / t[None, :]) * h
-            C[0:n, n:2 * n] = np.eye(n)
-            C[n:2 * n, 2 * n:3 * n] = np.eye(n)
-            E = scipy.linalg.expm(C)
-            unscale = lambda B: B / t[:, None] * t[None, :]   # noqa: E731
-            Phi = unscale(E[0:n, 0:n])
-            P1 = unscale(E[0:n, n:2 * n]) * h          # ∫0^h e^{As} ds            = h φ1(hA)
-            P2 = unscale(E[0:n, 2 * n:3 * n]) * h      # ∫0^h e^{A(h-s)} s/h ds    = h φ2(hA)
-            b_u = np.zeros(n)
-            b_u[12] = 1.0 / self.p.motor.L
-            # the remainder forces act on the velocity rows through M^-1
-            Bn = np.zeros((n, 6))
-            Bn[6:12, :] = np.diag(self._Minv)
-            # only the generalised forces on θ2, θ3, x0 and x2 (columns 1-4) are ever non-zero
-            d = (Phi, P1 @ b_u, np.ascontiguousarray((P1 @ Bn)[:, 1:5]),
-                 np.ascontiguousarray((P2 @ Bn)[:, 1:5]), self._k_var(x2n))
-            self._disc[key] = d
-        return d
+    def _table(self, h: float) -> "_NodeTable":
+        t = self._tables.get(h)
+        if t is None:
+            # the stroke and a margin of eight nodes either side; grown if the nut goes beyond
+            n = int(round(self.p.screw.stroke / self.grid_step)) + 17
+            t = self._tables[h] = _NodeTable(-8, n)
+        return t
+
+    def _discretisation(self, node: int, h: float
+                        ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float]]:
+        """Φ = e^{Ah}, the input column Γ_u, the ETD2 matrices hφ1 B, hφ2 B (columns θ2, θ3,
+        x0, x2) and (k23T, k0A) at a nut-position grid node, computed once per (node, h)."""
+        t = self._table(h)
+        if not t.lo <= node < t.lo + t.filled.size:
+            t = self._tables[h] = t.grown(node)
+        i = node - t.lo
+        if not t.filled[i]:
+            self._fill(t, i, node, h)
+        return t.Phi[i], t.g_u[i], t.G1[i], t.G2[i], (float(t.kn[i, 0]), float(t.kn[i, 1]))
+
+    def _fill(self, t: "_NodeTable", i: int, node: int, h: float) -> None:
+        x2n = node * self.grid_step
+        A = self._linear_A(x2n)
+        n = 13
+        # energy-scaled coordinates (sqrt(k) q, sqrt(m) dq, sqrt(L) i) make A ~ ω and keep
+        # the matrix exponential accurate to round-off despite stiffnesses of 1e9 N/m
+        s = np.concatenate([np.sqrt(np.diag(self.K(x2n))), np.sqrt(self.M), [math.sqrt(self.p.motor.L)]])
+        C = np.zeros((3 * n, 3 * n))
+        C[0:n, 0:n] = (s[:, None] * A / s[None, :]) * h
+        C[0:n, n:2 * n] = np.eye(n)
+        C[n:2 * n, 2 * n:3 * n] = np.eye(n)
+        E = scipy.linalg.expm(C)
+
+        def unscale(B: FloatArray) -> FloatArray:
+            return B / s[:, None] * s[None, :]
+        P1 = unscale(E[0:n, n:2 * n]) * h          # ∫0^h e^{As} ds            = h φ1(hA)
+        P2 = unscale(E[0:n, 2 * n:3 * n]) * h      # ∫0^h e^{A(h-s)} s/h ds    = h φ2(hA)
+        b_u = np.zeros(n)
+        b_u[12] = 1.0 / self.p.motor.L
+        # the remainder forces act on the velocity rows through M^-1
+        Bn = np.zeros((n, 6))
+        Bn[6:12, :] = np.diag(self._Minv)
+        t.Phi[i] = unscale(E[0:n, 0:n])
+        t.g_u[i] = P1 @ b_u
+        # only the generalised forces on θ2, θ3, x0 and x2 (columns 1-4) are ever non-zero
+        t.G1[i] = (P1 @ Bn)[:, 1:5]
+        t.G2[i] = (P2 @ Bn)[:, 1:5]
+        t.kn[i] = self._k_var(x2n)
+        t.filled[i] = True
 
     def _k_var(self, x2: float) -> tuple[float, float]:
         """k23T and k0A at nut position x2 (the stiffnesses that follow the nut)."""
         L_n = self.p.screw.L_a + x2
         return 1.0 / (self._c23 + L_n * self._s23), 1.0 / (self._c0 + L_n * self._s0)
 
-    def _remainder(self, x: np.ndarray, kn: tuple[float, float]) -> np.ndarray:
-        """Forces on (θ2, θ3, x0, x2) not in the linear part at the node: K(x2) - K(node),
-        friction, and the force -∂V/∂x2 = -½ (dk23T/dx2 Δ23T² + dk0A/dx2 x0²) that makes the
-        nut-dependent stiffness conservative."""
-        k23, k0 = self._k_var(x[4])
-        b = self.b
-        d23 = x[1] - x[2]
-        f23 = (k23 - kn[0]) * (d23 + b * (x[7] - x[8]))
-        # dk/dx2 = -slope k² for k = 1 / (c + L_n slope)
-        f_x2 = 0.5 * (self._s23 * k23 * k23 * d23 * d23 + self._s0 * k0 * k0 * x[3] * x[3])
-        return np.array([-f23, f23 - self._friction(x[8]), -(k0 - kn[1]) * (x[3] + b * x[9]), f_x2])
-
-    def step(self, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
-        """Advance by h with V_a held: ETD2RK, exact for the linear part."""
+    def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
+        """Advance by h with V_a held: ETD2RK, exact for the linear part (shapes as :meth:`advance`)."""
         return self.advance(x, u, h, 1)[0]
 
-    def advance(self, x: np.ndarray, u: np.ndarray, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """n steps of h with V_a held (one control period of the plant node).
+    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int,
+                trace: tuple[int, ...] = ()) -> tuple[FloatArray, FloatArray] | tuple[FloatArray, FloatArray,
+                                                                                      FloatArray]:
+        """n ETD2RK steps of h with V_a held: the plant's one update, for one axis or R rows.
 
-        Returns the state and the motoring energy of the period [J] (1,): the integral of
-        max(V i, 0), trapezoidal at the plant step (regenerated energy is dissipated, as the
-        paper counts it).
+        Parameters
+        ----------
+        x : ndarray, shape (13,) or (13, R)
+            State (the DOFs of eq. 16, their rates, i_a), one column per row.
+        u : ndarray, shape (1,) or (1, R)
+            Armature voltage V_a [V] per row, held over the n steps.
+        h : float
+            Plant step [s].
+        n : int
+            Number of steps (one control period of the plant stage: ``plant_substeps``).
+        trace : tuple of int
+            State indices to sample after every step (e.g. (5, 12): slide and current).
 
-        The arithmetic is :func:`_etd2_steps` (compiled), which stops early when the nut
-        crosses into another grid node's discretisation; :meth:`_remainder` is the same
-        remainder in numpy, kept for reading and for the vectorised sweeps.
+        Returns
+        -------
+        x : ndarray, shape of ``x``
+            State after the n steps.
+        energy : ndarray, shape of ``u``
+            Motoring energy over the steps [J]: the integral of max(V i, 0), trapezoidal at
+            the plant step (regenerated energy is dissipated, as the paper counts it).
+        samples : ndarray, shape (n, len(trace), R)
+            Only with ``trace``: the traced state components after each step.
+
+        The arithmetic is :func:`_etd2_rows` (compiled, a loop over the rows, each row's
+        steps in the same order whatever R is, so a row of R equals the R = 1 run); it
+        returns to fill the matrices of a grid node that the nut reaches for the first time.
         """
-        V = float(u[0])
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        energy = 0.0
-        while n > 0:
-            node = int(round(x[4] / self.grid_step))
-            Phi, g_u, G1, G2, kn = self._discretisation(node, h)
-            x, done, e = _etd2_steps(x, V, h, n, node, self.grid_step, Phi, g_u, G1, G2, kn[0], kn[1],
-                                     self._consts, self._tab_w, self._tab_T)
-            n -= done
-            energy += e
-            self._check(x)
-        return x, np.array([energy])
-
-    def _check(self, x_new: np.ndarray) -> None:
-        if not (abs(x_new[6]) < self._speed_limit and math.isfinite(x_new[12])):
-            raise DivergenceError(
-                f"servo axis diverged at motor speed {x_new[6]:.3g} rad/s, current {x_new[12]:.3g} A: "
-                "lower the velocity-loop gains (k_p, k_i) or kv, or shorten the plant step")
+        rows = x.ndim == 2
+        X = np.array(x if rows else x[:, None], dtype=np.float64, order="C")
+        V = np.ascontiguousarray(np.asarray(u, dtype=np.float64).reshape(-1))
+        R = X.shape[1]
+        energy, done = np.zeros(R), np.zeros(R, dtype=np.int64)
+        samples = np.empty((n, len(trace), R))
+        idx = np.array(trace, dtype=np.int64)
+        info = np.zeros(1, dtype=np.int64)
+        while True:
+            t = self._table(h)
+            status = _etd2_rows(X, V, h, n, done, energy, self.grid_step, t.lo, t.filled, t.Phi, t.g_u, t.G1,
+                                t.G2, t.kn, self._consts, self._tab_w, self._tab_T, self._speed_limit, samples,
+                                idx, info)
+            if status == _NODE_MISSING:
+                self._discretisation(int(info[0]), h)
+                continue
+            if status == _DIVERGED:
+                r = int(info[0])
+                raise DivergenceError(
+                    f"servo axis{f' (row {r})' if rows else ''} diverged at motor speed {X[6, r]:.3g} rad/s, "
+                    f"current {X[12, r]:.3g} A: lower the velocity-loop gains (k_p, k_i) or kv, or shorten "
+                    "the plant step")
+            break
+        out = (X, energy[None, :]) if rows else (X[:, 0], energy)
+        return (*out, samples) if trace else out
 
     # --- outputs ---------------------------------------------------------------------------------
-    def measured_position(self, x: np.ndarray) -> float:
-        """Position-loop feedback [m]: motor encoder (h θ1, indirect) or linear scale (x3)."""
+    def measured_position(self, x: FloatArray) -> float:
+        """Position-loop feedback [m] of one state (13,): motor encoder (h θ1, indirect) or linear scale (x3)."""
         if self.p.position_feedback == "linear_scale":
             return float(x[5])
         return self.h_screw * float(x[0])
+
+    def measured_positions(self, X: FloatArray) -> FloatArray:
+        """Position-loop feedback [m] per row, shape (R,), of states X (13, R) (or (N, 13, R))."""
+        if self.p.position_feedback == "linear_scale":
+            return np.array(X[..., 5, :])
+        return self.h_screw * X[..., 0, :]
 
     def signals(self, x: np.ndarray, u: np.ndarray) -> DriveSignals:
         i_a = float(x[12])
@@ -429,11 +476,38 @@ class BallScrewAxis:
 
 # --- the compiled step --------------------------------------------------------------------------
 # The step is a few hundred flops; in numpy its cost is call overhead (~15 us). Compiled with
-# numba it takes about a microsecond, and the loops fix the order of the sums, so a node and
-# the batch run compute the same bits.
+# numba it takes about a microsecond, and the loops fix the order of the sums, so a node, the
+# batch run and every row of a study compute the same bits.
+
+class _NodeTable:
+    """The ETD2 matrices of one plant step at the grid nodes lo .. lo + n - 1 (filled as the nut reaches them)."""
+
+    def __init__(self, lo: int, n: int) -> None:
+        self.lo = lo
+        self.filled = np.zeros(n, dtype=np.bool_)
+        self.Phi = np.zeros((n, 13, 13))
+        self.g_u = np.zeros((n, 13))
+        self.G1 = np.zeros((n, 13, 4))
+        self.G2 = np.zeros((n, 13, 4))
+        self.kn = np.zeros((n, 2))
+
+    def grown(self, node: int) -> "_NodeTable":
+        """A table that also covers ``node`` (and eight nodes beyond), this one's entries kept."""
+        hi = self.lo + self.filled.size
+        lo, new_hi = min(self.lo, node - 8), max(hi, node + 9)
+        t = _NodeTable(lo, new_hi - lo)
+        s = slice(self.lo - lo, hi - lo)
+        t.filled[s], t.Phi[s], t.g_u[s], t.G1[s], t.G2[s], t.kn[s] = (self.filled, self.Phi, self.g_u, self.G1,
+                                                                       self.G2, self.kn)
+        return t
+
+
+#: status of :func:`_etd2_rows`
+_DONE, _NODE_MISSING, _DIVERGED = 0, 1, 2
+
 
 @numba.njit(cache=True)
-def _friction_nb(w, c, tab_w, tab_T):
+def _friction_nb(w: float, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray) -> float:
     model = c[6]
     if model == 0.0:
         return 0.0
@@ -442,11 +516,15 @@ def _friction_nb(w, c, tab_w, tab_T):
         a = abs(w) / w_s
         hump = math.exp(-(a * a if delta == 2.0 else a ** delta))
         return (T_c + (T_s - T_c) * hump) * math.tanh(w / w_eps) + b_v * w
-    return math.tanh(w / w_eps) * np.interp(abs(w), tab_w, tab_T) + b_v * w
+    return float(math.tanh(w / w_eps) * np.interp(abs(w), tab_w, tab_T) + b_v * w)
 
 
 @numba.njit(cache=True)
-def _remainder_nb(x, k23n, k0n, c, tab_w, tab_T, out):
+def _remainder_nb(x: FloatArray, k23n: float, k0n: float, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
+                  out: FloatArray) -> None:
+    """Forces on (θ2, θ3, x0, x2) not in the linear part at the node: K(x2) - K(node),
+    friction, and the force -∂V/∂x2 = -½ (dk23T/dx2 Δ23T² + dk0A/dx2 x0²) that makes the
+    nut-dependent stiffness conservative (dk/dx2 = -slope k² for k = 1 / (c + L_n slope))."""
     L_n = c[0] + x[4]
     k23 = 1.0 / (c[1] + L_n * c[2])
     k0 = 1.0 / (c[3] + L_n * c[4])
@@ -460,32 +538,13 @@ def _remainder_nb(x, k23n, k0n, c, tab_w, tab_T, out):
 
 
 @numba.njit(cache=True)
-def _etd2_steps(x, V, h, n_steps, node, grid, Phi, g_u, G1, G2, k23n, k0n, c, tab_w, tab_T):
-    """Up to n_steps ETD2 steps at one grid node; stops after a step that leaves the node.
-    Returns (x, steps done, motoring energy [J])."""
-    done = 0
-    e = 0.0
-    p0 = max(V * x[12], 0.0)
-    while done < n_steps:
-        x = _etd2_step(x, V, Phi, g_u, G1, G2, k23n, k0n, c, tab_w, tab_T)
-        done += 1
-        p1 = max(V * x[12], 0.0)
-        e += 0.5 * h * (p0 + p1)
-        p0 = p1
-        if not math.isfinite(x[4]) or int(np.rint(x[4] / grid)) != node or not math.isfinite(x[6]):
-            break
-    return x, done, e
-
-
-@numba.njit(cache=True)
-def _etd2_step(x, V, Phi, g_u, G1, G2, k23n, k0n, c, tab_w, tab_T):
-    """ETD2RK step (Cox & Matthews 2002): a = Φx + Γ_u V + hφ1 B n(x);
+def _etd2_step(x: FloatArray, V: float, Phi: FloatArray, g_u: FloatArray, G1: FloatArray, G2: FloatArray,
+               k23n: float, k0n: float, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
+               n0: FloatArray, n1: FloatArray, a: FloatArray) -> None:
+    """ETD2RK step (Cox & Matthews 2002) in place: a = Φx + Γ_u V + hφ1 B n(x);
     x+ = a + hφ2 B (n(a) - n(x)), with n the remainder forces on (θ2, θ3, x0, x2)."""
     n = x.shape[0]
-    n0 = np.empty(4)
-    n1 = np.empty(4)
     _remainder_nb(x, k23n, k0n, c, tab_w, tab_T, n0)
-    a = np.empty(n)
     for i in range(n):
         s = g_u[i] * V
         for j in range(n):
@@ -494,13 +553,61 @@ def _etd2_step(x, V, Phi, g_u, G1, G2, k23n, k0n, c, tab_w, tab_T):
             s += G1[i, j] * n0[j]
         a[i] = s
     _remainder_nb(a, k23n, k0n, c, tab_w, tab_T, n1)
-    out = np.empty(n)
     for i in range(n):
         s = a[i]
         for j in range(4):
             s += G2[i, j] * (n1[j] - n0[j])
-        out[i] = s
-    return out
+        x[i] = s
+
+
+@numba.njit(cache=True)
+def _etd2_rows(X: FloatArray, V: FloatArray, h: float, n_steps: int, done: IntArray, energy: FloatArray,
+               grid: float, lo: int, filled: BoolArray, Phi: FloatArray, g_u: FloatArray, G1: FloatArray,
+               G2: FloatArray, kn: FloatArray, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
+               speed_limit: float, samples: FloatArray, trace: IntArray, info: IntArray) -> int:
+    """Each row's remaining steps (``done[r]`` of ``n_steps`` already taken), each at the grid
+    node of its nut position before the step; the motoring energy added to ``energy[r]``.
+
+    Returns _DONE; _NODE_MISSING with the node in info[0] when a row reaches a node whose
+    matrices are not in the table (the rows are resumable); _DIVERGED with the row in info[0]."""
+    n = X.shape[0]
+    x = np.empty(n)
+    a = np.empty(n)
+    n0 = np.empty(4)
+    n1 = np.empty(4)
+    for r in range(X.shape[1]):
+        if done[r] >= n_steps:
+            continue
+        for i in range(n):
+            x[i] = X[i, r]
+        v = V[r]
+        e = energy[r]
+        p0 = max(v * x[12], 0.0)
+        status = _DONE
+        while done[r] < n_steps:
+            if not (math.isfinite(x[4]) and math.isfinite(x[6])):
+                break
+            i = int(np.rint(x[4] / grid)) - lo
+            if i < 0 or i >= filled.shape[0] or not filled[i]:
+                info[0] = i + lo
+                status = _NODE_MISSING
+                break
+            _etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], c, tab_w, tab_T, n0, n1, a)
+            for j in range(trace.shape[0]):
+                samples[done[r], j, r] = x[trace[j]]
+            done[r] += 1
+            p1 = max(v * x[12], 0.0)
+            e += 0.5 * h * (p0 + p1)
+            p0 = p1
+        for i in range(n):
+            X[i, r] = x[i]
+        energy[r] = e
+        if status == _NODE_MISSING:
+            return status
+        if not (abs(x[6]) < speed_limit and math.isfinite(x[12]) and math.isfinite(x[4])):
+            info[0] = r
+            return _DIVERGED
+    return _DONE
 
 
 def _make_friction(fp: FrictionParams):

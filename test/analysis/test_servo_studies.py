@@ -148,53 +148,36 @@ def test_cost_minimum_is_interior_with_the_shipped_controller(sweep):
     assert 0 < int(np.argmin(c)) < len(c) - 1
 
 
-def test_vectorised_row_equals_the_scalar_batch_run(servo_cfg, sweep):
-    kv = 1825.0
-    cfg = _with(servo_cfg, controller__kv_per_min=kv)
-    machine = build_machine(cfg)
-    ref = run_batch(machine)
-    X = ref.states()
-    V = np.array([c.voltage[0] for c in ref.records["command"]])
-    xs, vs = S.cycle_setpoints(machine, ref.ticks)
-    run = S.run_closed_loop_many(machine, [625.0, kv, 6025.0], xs, vs)
-    got = run.x[:, 1, :]
-    rng = np.ptp(X, axis=0)
-    rel = np.abs(got - X).max(axis=0) / rng
-    # positions (rotations, nut, slide) and the command to ~1e-12 of their range. The other
-    # signals carry the scalar integrator's own round-off floor: x0, dx0/dt and the speeds
-    # come out of Φ x with x holding rigid-body angles of ~250 rad, so merely reversing the
-    # summation order of Φ @ x in the scalar step moves dx0/dt by 2.7e-9, i_a by 1.3e-10 and
-    # the speeds by 5e-12 of their ranges (measured, docs/servo_axis.md).
-    assert np.all(rel[[0, 1, 2, 4, 5]] < 1e-12)
-    assert np.all(rel[6:9] < 2e-11) and np.all(rel[10:12] < 5e-11)
-    assert rel[12] < 1e-9 and rel[3] < 5e-9 and rel[9] < 2e-8
-    assert np.abs(run.V[:, 1] - V).max() / np.ptp(V) < 1e-10
-    # the sweep's own row for this kv is the same run
-    row = next(r for r in sweep["rows"] if r["kv_per_min"] == kv)
-    t0, dur, _, x_end = machine.cycle.moves()[0]
-    k_arr = int(round((t0 + dur) * cfg.rates.control_hz))
+#: gain sets of the R-row check: kv [1/min] and k_FF [-] per row
+ROWS_KV_FF = ((625.0, 1.0), (1825.0, 0.97), (6025.0, 0.77))
+
+
+def test_each_row_of_the_r_row_loop_equals_a_scalar_batch_run(servo_cfg, sweep):
+    # the dwell, the start of the move and its arrival at the end of stroke (1.145 s)
+    short = _with(servo_cfg, duration=1.2)
+    base = S._servo_machine(short)
+    N = int(round(base.duration * base.cfg.rates.control_hz))
+    xs, vs = S.cycle_setpoints(base, N)
+    kv, k_ff = (np.array(c) for c in zip(*ROWS_KV_FF))
+    run = S.run_closed_loop_many(base, kv, xs, vs, k_FF=k_ff)
+    for r, (kv_r, ff_r) in enumerate(ROWS_KV_FF):
+        ref = run_batch(build_machine(_with(short, controller__kv_per_min=kv_r, controller__k_FF=ff_r)))
+        X = ref.states()
+        V = np.array([c.voltage[0] for c in ref.records["command"]])
+        E = ref.records["state"][-1].energy_motoring[0]
+        # every row runs the R = 1 kernels' arithmetic in their order: 1e-12 of each signal's
+        # range is round-off of the last bits only (a changed summation order moves dx0/dt by 1e-9)
+        span = np.ptp(X, axis=0)
+        assert np.all(np.abs(run.x[:, r, :] - X) <= 1e-12 * span)
+        assert np.all(np.abs(run.V[:, r] - V) <= 1e-12 * np.ptp(V))
+        # the energy of the first N - 1 periods, the batch run's last state record
+        assert run.motoring_energy(N - 1)[r] == pytest.approx(E, rel=1e-12)
+    # the sweep's own row for a kv is the same run
+    row = next(r for r in sweep["rows"] if r["kv_per_min"] == 6025.0)
+    X = run_batch(build_machine(_with(short, controller__kv_per_min=6025.0))).states()
+    t0, dur, _, x_end = base.cycle.moves()[0]
+    k_arr = int(round((t0 + dur) * base.cfg.rates.control_hz))
     assert row["error_signed_um"] == pytest.approx((x_end - X[k_arr, 5]) * 1e6, abs=1e-6)
-
-
-def test_step_many_single_step_equals_scalar_step(servo_cfg):
-    machine = build_machine(servo_cfg)
-    plant = machine.plant_model
-    rng = np.random.default_rng(1)
-    x = plant.initial_state()
-    x[6:9] = 50.0                                         # turning, all rows between two nodes
-    X = np.tile(x, (4, 1))
-    X[:, 4] += np.array([0.0, 0.0024, 0.0026, -0.013])    # rows on different grid nodes
-    X[:, 5] = X[:, 4]
-    X[:, 8] += rng.normal(0, 0.3, 4)                      # friction near its steep zero crossing too
-    X[3, 8] = 0.05
-    U = np.array([10.0, -20.0, 50.0, 0.0])
-    got = S._step_many(plant, X, U, 1e-4)
-    for r in range(4):
-        ref = plant.step(X[r], U[r:r + 1], 1e-4)
-        # round-off of Φ x: 1e-13 of the magnitude of the summed terms, |Φ| |x|
-        Phi = plant._discretisation(int(round(X[r, 4] / plant.grid_step)), 1e-4)[0]
-        scale = np.abs(Phi) @ np.abs(X[r])
-        assert np.all(np.abs(got[r] - ref) <= 1e-13 * scale)
 
 
 # --- modes and stiffness ----------------------------------------------------------------------

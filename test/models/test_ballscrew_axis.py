@@ -178,3 +178,24 @@ def test_friction_is_smooth_through_zero_speed_and_independent_of_the_step(param
     crossings = np.count_nonzero(np.diff(np.sign(sa[np.abs(sa) > 1e-3])))
     assert crossings <= 1
     assert abs(xa[5] - xb[5]) < 1e-8
+
+
+def test_rows_advance_as_the_one_axis_does(params):
+    # R states in one call, on different grid nodes, one crossing a node within the period,
+    # the friction near its steep zero crossing in another, each with its own voltage
+    plant = BallScrewAxis(params)
+    X = np.zeros((13, 4))
+    X[4] = X[5] = 0.4 + np.array([0.0, 0.0024, 0.0026, -0.013])
+    X[0:3] = X[4] / plant.h_screw                        # at rest in its springs
+    X[6:9] = np.array([50.0, 400.0, 50.0, 0.05])        # 400 rad/s: 0.1 mm to the next node, 0.64 mm/ms
+    X[10:12] = X[6] * plant.h_screw
+    U = np.array([[10.0, -20.0, 50.0, 0.0]])
+    got, energy, samples = plant.advance(X, U, 1e-4, 10, trace=(4, 12))
+    assert got.shape == (13, 4) and energy.shape == (1, 4) and samples.shape == (10, 2, 4)
+    assert int(round(got[4, 1] / plant.grid_step)) != int(round(X[4, 1] / plant.grid_step))
+    for r in range(4):
+        x_r, e_r = BallScrewAxis(params).advance(X[:, r], U[:, r], 1e-4, 10)
+        # each column runs the one axis's compiled arithmetic in its order: equal, not close
+        np.testing.assert_array_equal(got[:, r], x_r)
+        np.testing.assert_array_equal(energy[:, r], e_r)
+        assert samples[-1, 0, r] == x_r[4] and samples[-1, 1, r] == x_r[12]
