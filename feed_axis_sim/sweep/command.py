@@ -21,10 +21,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.params import ParameterError, RunConfig
+
+if TYPE_CHECKING:
+    from feed_axis_sim.sweep.plan import SweepPlan
 
 __all__ = ["add_arguments", "cmd_sweep", "versions"]
 
@@ -102,14 +105,14 @@ class _Progress:
             sys.stderr.write("\r" + " " * 78 + "\r")
 
 
-def _rerun(plan, config: str, out: str) -> list[str]:
+def _rerun(plan: SweepPlan, config: str, out: str) -> list[str]:
     """The command line that reruns ``plan`` from its directory's config.yaml into ``out``."""
     cmd = ["feed-axis-sim", "sweep", config]
     cmd += ["--run"] if plan.study is None else ["--study", plan.study]
-    for a in plan.space.grid:
-        cmd += ["--grid", f"{a.name}={a.spec}"]
-    for a in plan.space.random:
-        cmd += ["--random", f"{a.name}={a.spec}"]
+    for g in plan.space.grid:
+        cmd += ["--grid", f"{g.name}={g.spec}"]
+    for r in plan.space.random:
+        cmd += ["--random", f"{r.name}={r.spec}"]
     if plan.space.random:
         cmd += ["--samples", str(plan.space.samples), "--seed", str(plan.space.seed)]
     if plan.metrics:

@@ -80,14 +80,15 @@ class Engine:
         for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler"):
             logging.getLogger(name).setLevel(logging.ERROR)
         if self.scheduler is None:
-            self.cluster = LocalCluster(n_workers=self.n_workers or default_workers(), threads_per_worker=1,
-                                        processes=True, host="127.0.0.1", scheduler_port=0,
-                                        dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
-                                        silence_logs=logging.ERROR, preload=[_IGNORE_SIGINT])
-            self.client = Client(self.cluster)
+            # distributed's constructors and as_completed carry no annotations (the package is py.typed)
+            self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=self.n_workers or default_workers(), threads_per_worker=1, processes=True,
+                host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
+                worker_dashboard_address=None, silence_logs=logging.ERROR, preload=[_IGNORE_SIGINT])
+            self.client = Client(self.cluster)  # type: ignore[no-untyped-call]
         else:
             try:
-                self.client = Client(self.scheduler, timeout=f"{self.connect_timeout}s")
+                self.client = Client(self.scheduler, timeout=f"{self.connect_timeout}s")  # type: ignore[no-untyped-call]
                 self.client.wait_for_workers(1, timeout=self.connect_timeout)
             except (OSError, TimeoutError) as err:
                 self.close()
@@ -98,6 +99,7 @@ class Engine:
         self.close()
 
     def close(self) -> None:
+        """Close the client and the local cluster (idempotent)."""
         for obj in (self.client, self.cluster):
             if obj is not None:
                 try:
@@ -107,6 +109,7 @@ class Engine:
         self.client = self.cluster = None
 
     def info(self) -> EngineInfo:
+        """The scheduler and its workers now."""
         w = self.client.scheduler_info(n_workers=-1)["workers"] if self.client else {}
         return EngineInfo(self.client.scheduler.address if self.client else "", self.scheduler is None,
                           len(w), sum(int(x.get("nthreads", 1)) for x in w.values()))
@@ -122,7 +125,7 @@ class Engine:
             f = self.client.submit(fn, job, key=f"feed-axis-sim-sweep-{token}-{j}", retries=1, pure=False)
             futures[f.key] = (f, job)
         try:
-            for f in as_completed([f for f, _ in futures.values()]):
+            for f in as_completed([f for f, _ in futures.values()]):  # type: ignore[no-untyped-call]
                 job = futures[f.key][1]
                 try:
                     result = f.result()

@@ -102,7 +102,8 @@ class SweepPlan:
         g_axes: list[GridAxis] = [parse_grid(g) for g in grid]
         r_axes: list[RandomAxis] = [parse_random(r) for r in random]
         schema = machine_schema(cfg.machine)
-        for a in (*g_axes, *r_axes):
+        axes: list[GridAxis | RandomAxis] = [*g_axes, *r_axes]
+        for a in axes:
             if a.name not in schema:
                 near = difflib.get_close_matches(a.name, list(schema), n=1, cutoff=0.6)
                 raise ParameterError(a.name, "unknown parameter" + (f" (did you mean '{near[0]}'?)" if near else ""))
@@ -130,6 +131,7 @@ class SweepPlan:
         return len(self.space)
 
     def variants(self) -> list[tuple[int, dict[str, Any]]]:
+        """(index, {name: value}) of every variant, in index order."""
         return list(self.space.variants())
 
     def group_key(self, values: dict[str, Any]) -> str:
@@ -142,7 +144,7 @@ class SweepPlan:
         values, each in pieces of at most :data:`KV_ROWS` rows."""
         c = self.chunk or chunk_size(len(variants), workers)
         if self.kind == "kv" and not validate_only:
-            groups: dict[str, list] = {}
+            groups: dict[str, list[tuple[int, dict[str, Any]]]] = {}
             for v in variants:
                 groups.setdefault(self.group_key(v[1]), []).append(v)
             pieces = [g[j:j + KV_ROWS] for g in groups.values() for j in range(0, len(g), KV_ROWS)]

@@ -12,9 +12,18 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
+
+from feed_axis_sim.typing import FloatArray
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from feed_axis_sim.sweep.plan import SweepPlan
+    from feed_axis_sim.sweep.runner import SweepOutcome
+    from feed_axis_sim.sweep.space import GridAxis
 
 __all__ = ["metric_columns", "summary", "format_summary", "plot_sweep", "MAX_PLOTS"]
 
@@ -36,7 +45,7 @@ def _numeric(table: Sequence[dict[str, Any]], col: str) -> bool:
     return bool(vals) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
 
 
-def summary(outcome, plan) -> dict[str, Any]:
+def summary(outcome: SweepOutcome, plan: SweepPlan) -> dict[str, Any]:
     """JSON-able summary: counts, rate, engine, files, and per numeric metric its min, median,
     max over the ok rows with the variant at the min (for ``kv``: the optimal kv per group)."""
     table = outcome.table
@@ -69,12 +78,12 @@ def summary(outcome, plan) -> dict[str, Any]:
     return out
 
 
-def _kv_optima(ok: Sequence[dict[str, Any]], plan) -> list[dict[str, Any]]:
+def _kv_optima(ok: Sequence[dict[str, Any]], plan: SweepPlan) -> list[dict[str, Any]]:
     from feed_axis_sim.sweep.tasks import KV_PARAMETER
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in ok:
         groups.setdefault(plan.group_key({n: r[n] for n in plan.space.names}), []).append(r)
-    out = []
+    out: list[dict[str, Any]] = []
     for g in groups.values():
         if "cost" not in g[0]:
             continue
@@ -90,7 +99,7 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def format_summary(s: dict[str, Any], plan) -> str:
+def format_summary(s: dict[str, Any], plan: SweepPlan) -> str:
     """The summary as the terminal shows it."""
     what = f"--study {s['study']}" + (" (vectorised kv rows)" if s["kind"] == "kv" else "") if s["study"] else "--run"
     eng = s["engine"]
@@ -104,11 +113,11 @@ def format_summary(s: dict[str, Any], plan) -> str:
         lines.append(f"  interrupted: the {s['rows']} rows done are kept; --resume {s['out']} runs the rest")
     elif not s["complete"]:
         lines.append(f"  incomplete: --resume {s['out']} runs the missing variants")
-    for a in plan.space.grid:
-        vals = a.values
-        lines.append(f"  grid     {a.name}: {len(vals)} values, {_fmt(vals[0])} .. {_fmt(vals[-1])}")
-    for a in plan.space.random:
-        lines.append(f"  random   {a.name}: {a.spec}, {plan.space.samples} samples, seed {plan.space.seed}")
+    for g in plan.space.grid:
+        vals = g.values
+        lines.append(f"  grid     {g.name}: {len(vals)} values, {_fmt(vals[0])} .. {_fmt(vals[-1])}")
+    for r in plan.space.random:
+        lines.append(f"  random   {r.name}: {r.spec}, {plan.space.samples} samples, seed {plan.space.seed}")
     varying = {k: m for k, m in s["metrics"].items() if m["max"] != m["min"]}
     shown = dict(list(varying.items())[:MAX_SHOWN])
     if shown:
@@ -122,8 +131,8 @@ def format_summary(s: dict[str, Any], plan) -> str:
         lines.append(f"  ({rest} more metric columns{', constant' if len(varying) == len(shown) else ''}: "
                      "the table has them all)")
     for o in s.get("optimal_kv_per_min", []):
-        rest = ", ".join(f"{n}={_fmt(v)}" for n, v in o.items() if n not in ("kv_per_min", "cost"))
-        lines.append(f"  optimal kv (min cost C){' at ' + rest if rest else ''}: {_fmt(o['kv_per_min'])} 1/min "
+        group = ", ".join(f"{n}={_fmt(v)}" for n, v in o.items() if n not in ("kv_per_min", "cost"))
+        lines.append(f"  optimal kv (min cost C){' at ' + group if group else ''}: {_fmt(o['kv_per_min'])} 1/min "
                      f"(C = {_fmt(o['cost'])})")
     for f in s["failed"]:
         lines.append(f"  variant {f['variant']}: {f['status']}: {f['error']}")
@@ -135,7 +144,7 @@ def format_summary(s: dict[str, Any], plan) -> str:
     return "\n".join(lines)
 
 
-def plot_sweep(table: Sequence[dict[str, Any]], plan, out_dir: str | Path,
+def plot_sweep(table: Sequence[dict[str, Any]], plan: SweepPlan, out_dir: str | Path,
                metrics: Sequence[str] | None = None) -> list[str]:
     """The plots that fit the sweep (see the module docstring); returns their paths."""
     import matplotlib
@@ -150,12 +159,12 @@ def plot_sweep(table: Sequence[dict[str, Any]], plan, out_dir: str | Path,
         return []
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
+    paths: list[str] = []
     grid2 = len(plan.space.grid) == 2 and not plan.space.random and all(a.name in num_names for a in plan.space.grid)
     for c in cols:
-        fig = None
+        fig: Figure
         if grid2:
-            fig = _heat_map(plt, ok, plan.space.grid[0], plan.space.grid[1], c)
+            fig = _heat_map(ok, plan.space.grid[0], plan.space.grid[1], c)
         else:
             fig, axes = plt.subplots(1, len(num_names), figsize=(5 * len(num_names), 4), squeeze=False)
             for ax, n in zip(axes[0], num_names):
@@ -177,7 +186,8 @@ def plot_sweep(table: Sequence[dict[str, Any]], plan, out_dir: str | Path,
     return paths
 
 
-def _heat_map(plt, ok, ax0, ax1, col):
+def _heat_map(ok: Sequence[dict[str, Any]], ax0: GridAxis, ax1: GridAxis, col: str) -> Figure:
+    import matplotlib.pyplot as plt
     x, y = sorted(set(ax0.values)), sorted(set(ax1.values))
     z = np.full((len(y), len(x)), np.nan)
     ix = {v: i for i, v in enumerate(x)}
@@ -194,7 +204,7 @@ def _heat_map(plt, ok, ax0, ax1, col):
     return fig
 
 
-def _edges(v: Sequence[float]) -> np.ndarray:
+def _edges(v: Sequence[float]) -> FloatArray:
     a = np.asarray(v, dtype=float)
     if a.size == 1:
         return np.array([a[0] - 0.5, a[0] + 0.5])

@@ -39,7 +39,7 @@ class RestartJob:
     """One restart: identification ``name`` on the base mapping ``sections``, restart ``r``."""
 
     name: str
-    sections: dict
+    sections: dict[str, Any]
     source: str
     r: int
     seed: int
@@ -64,7 +64,7 @@ def _stepper(job: RestartJob) -> dict[str, Any]:
 
 def _gantry(job: RestartJob) -> dict[str, Any]:
     from feed_axis_sim.analysis.gantry_studies import identify_gantry
-    from feed_axis_sim.models.gantry import GantryConfig
+    from feed_axis_sim.models.gantry_params import GantryConfig
     p = GantryConfig.from_mapping(job.sections).plant
     r = identify_gantry(p, seed=job.seed + job.r)
     return {"start": {"differential_evolution_seed": job.seed + job.r}, "cost": float(r.max_abs_residual_pct),
@@ -84,7 +84,7 @@ def run_restart(job: RestartJob) -> dict[str, Any]:
 
 
 def identify_restarts(name: str, cfg: RunConfig, restarts: int, seed: int = 0, scheduler: str | None = None,
-                      workers: int | None = None, task: Callable[[RestartJob], dict] = run_restart) -> dict[str, Any]:
+                      workers: int | None = None, task: Callable[[RestartJob], dict[str, Any]] = run_restart) -> dict[str, Any]:
     """``restarts`` identifications of ``name`` on the engine; the result of ``identify`` for the
     best one (``values``, ``residuals``) plus ``restarts`` (every restart's start, cost, values,
     status) and ``best_restart``."""

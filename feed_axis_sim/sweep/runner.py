@@ -66,10 +66,11 @@ class SweepOutcome:
 
     @property
     def complete(self) -> bool:
+        """Every variant has a row (none lost) and the sweep was not interrupted."""
         return not self.interrupted and sum(self.counts.values()) - self.counts.get("lost", 0) == self.total
 
 
-def _check_resumed(done: dict[int, dict], variants: list[tuple[int, dict]]) -> None:
+def _check_resumed(done: dict[int, dict[str, Any]], variants: list[tuple[int, dict[str, Any]]]) -> None:
     """The rows on the disk are of these variants (same values), else refused."""
     by_index = dict(variants)
     for i, r in done.items():
@@ -82,7 +83,7 @@ def _check_resumed(done: dict[int, dict], variants: list[tuple[int, dict]]) -> N
 
 def execute(plan: SweepPlan, sweep_dir: SweepDir, description: dict[str, Any], scheduler: str | None = None,
             workers: int | None = None, progress: Progress | None = None,
-            task: Callable[[Job], list[dict]] = run_chunk, checked: bool = False) -> SweepOutcome:
+            task: Callable[[Job], list[dict[str, Any]]] = run_chunk, checked: bool = False) -> SweepOutcome:
     """Run the variants of ``plan`` that ``sweep_dir`` has no row for, and write the table.
 
     Every variant is validated before any runs (here up to :data:`CHECK_HERE`, on the cluster
@@ -100,7 +101,7 @@ def execute(plan: SweepPlan, sweep_dir: SweepDir, description: dict[str, Any], s
     counts: dict[str, int] = {}
     for r in done.values():
         counts[r["status"]] = counts.get(r["status"], 0) + 1
-    lost_rows: dict[int, dict] = {}
+    lost_rows: dict[int, dict[str, Any]] = {}
     lost_why: list[str] = []
     interrupted = False
     t0 = time.perf_counter()
@@ -110,7 +111,7 @@ def execute(plan: SweepPlan, sweep_dir: SweepDir, description: dict[str, Any], s
                                                  "workers": info.workers, "threads": info.threads}}
         sweep_dir.write_description({**description, "complete": False})
         if len(missing) > CHECK_HERE:
-            refused: list[dict] = []
+            refused: list[dict[str, Any]] = []
             engine.map(task, plan.jobs(missing, info.workers, validate_only=True),
                        lambda job, rows: refused.extend(rows), lambda job, err: None)
             if refused:
@@ -118,7 +119,7 @@ def execute(plan: SweepPlan, sweep_dir: SweepDir, description: dict[str, Any], s
                 raise refusal(first["variant"], values[first["variant"]], first["error"])
         n_done = len(done)
 
-        def on_rows(job: Job, rows: list[dict]) -> None:
+        def on_rows(job: Job, rows: list[dict[str, Any]]) -> None:
             nonlocal n_done
             for r in rows:
                 r["values"] = values[r["variant"]]

@@ -25,7 +25,7 @@ import itertools
 import math
 import re
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -180,7 +180,7 @@ class Space:
     def build(cls, grid: Sequence[GridAxis], random: Sequence[RandomAxis], samples: int | None,
               seed: int | None, nominal: Mapping[str, Any]) -> "Space":
         """The space of these axes; ``nominal``: the file's value of each random parameter."""
-        names = [a.name for a in (*grid, *random)]
+        names = [a.name for a in grid] + [a.name for a in random]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ParameterError(dup[0], "varied by more than one --grid/--random")
@@ -218,7 +218,7 @@ class Space:
                 yield i, v
                 i += 1
 
-    def converted(self, convert) -> "Space":
+    def converted(self, convert: Callable[[str, Any], Any]) -> "Space":
         """A copy whose values went through ``convert(name, value)`` (the schema's check)."""
         grid = tuple(GridAxis(a.name, a.spec, tuple(convert(a.name, v) for v in a.values)) for a in self.grid)
         draws = tuple(tuple(convert(a.name, v) for v in d) for a, d in zip(self.random, self.draws))

@@ -20,9 +20,12 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import yaml
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 from feed_axis_sim.params import ParameterError
 from feed_axis_sim.sweep.tasks import kv_costs
@@ -30,6 +33,9 @@ from feed_axis_sim.sweep.tasks import kv_costs
 __all__ = ["SweepDir", "table_rows", "write_table", "read_table", "FORMAT"]
 
 FORMAT = "feed_axis_sim.sweep/1"
+#: the values of a variant -> the key its kv group shares (:meth:`SweepPlan.group_key`)
+GroupKey = Callable[[dict[str, Any]], str]
+
 DESCRIPTION, CONFIG, ROWS, PARQUET, CSV = "sweep.json", "config.yaml", "rows.jsonl", "results.parquet", "results.csv"
 
 
@@ -75,21 +81,25 @@ class SweepDir:
                 pass
 
     def exists(self) -> bool:
+        """The directory holds a sweep (its description and its base parameter file)."""
         return (self.path / DESCRIPTION).is_file() and (self.path / CONFIG).is_file()
 
     @property
     def config_path(self) -> Path:
+        """The sweep's base parameter file."""
         return self.path / CONFIG
 
     def description(self) -> dict[str, Any]:
+        """The sweep's description (sweep.json); :class:`ParameterError` when there is none."""
         if not self.exists():
             raise ParameterError("--resume", f"'{self.path}' holds no sweep ({DESCRIPTION} and {CONFIG})")
-        desc = json.loads((self.path / DESCRIPTION).read_text())
+        desc: dict[str, Any] = json.loads((self.path / DESCRIPTION).read_text())
         if desc.get("format") != FORMAT:
             raise ParameterError("--resume", f"{self.path / DESCRIPTION}: not a {FORMAT} description")
         return desc
 
     def write_description(self, description: dict[str, Any]) -> None:
+        """Replace sweep.json with ``description`` (atomically: written aside, then renamed)."""
         tmp = self.path / (DESCRIPTION + ".tmp")
         tmp.write_text(json.dumps({"format": FORMAT, **_plain(description)}, indent=2, allow_nan=True) + "\n")
         os.replace(tmp, self.path / DESCRIPTION)
@@ -124,7 +134,7 @@ class SweepDir:
 
 
 def table_rows(names: Sequence[str], rows: Mapping[int, dict[str, Any]], kind: str,
-               group_key=None) -> list[dict[str, Any]]:
+               group_key: GroupKey | None = None) -> list[dict[str, Any]]:
     """The table's rows in variant order: variant, the parameters ``names``, the metrics (in
     first-seen order), status, error, wall_s.
 
@@ -150,7 +160,7 @@ def table_rows(names: Sequence[str], rows: Mapping[int, dict[str, Any]], kind: s
     return out
 
 
-def _kv_group_costs(rows: list[dict[str, Any]], group_key) -> None:
+def _kv_group_costs(rows: list[dict[str, Any]], group_key: GroupKey) -> None:
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault(group_key(r["values"]), []).append(r)
@@ -166,7 +176,7 @@ def _kv_group_costs(rows: list[dict[str, Any]], group_key) -> None:
             r["metrics"] = {**r["metrics"], "cost": c}
 
 
-def _column(values: list[Any]):
+def _column(values: list[Any]) -> pa.Array:
     import pyarrow as pa
     vals = list(values)
     try:
@@ -206,5 +216,6 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
     """The rows of DIR/results.parquet (or of a .parquet file) as dicts."""
     import pyarrow.parquet as pq
     p = Path(path)
-    return pq.read_table(p / PARQUET if p.is_dir() else p).to_pylist()
+    rows: list[dict[str, Any]] = pq.read_table(p / PARQUET if p.is_dir() else p).to_pylist()
+    return rows
 

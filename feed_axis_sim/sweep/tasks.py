@@ -21,11 +21,14 @@ import math
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from feed_axis_sim.analysis.metrics import RUN_METRIC_KEYS
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import ParameterError, RunConfig, flatten, parse_run_config, unflatten
+
+if TYPE_CHECKING:
+    from feed_axis_sim.sim.machines import Machine
 
 __all__ = ["Job", "run_chunk", "variant_config", "run_metric_names", "KV_METRICS", "KV_PARAMETER",
            "TIMING_KEYS", "flatten_result", "select_metrics", "kv_costs"]
@@ -69,9 +72,9 @@ class Job:
 
     kind: str
     study: str | None
-    sections: dict
+    sections: dict[str, Any]
     source: str
-    variants: tuple[tuple[int, dict], ...]
+    variants: tuple[tuple[int, dict[str, Any]], ...]
     metrics: tuple[str, ...] | None = None
     validate_only: bool = False
 
@@ -83,7 +86,7 @@ def variant_config(base_flat: Mapping[str, Any], values: Mapping[str, Any], sour
     return parse_run_config(unflatten(flat), source)
 
 
-def build_checked(cfg: RunConfig):
+def build_checked(cfg: RunConfig) -> "Machine":
     """The machine of ``cfg`` (its sections validated, cross-field rules included)."""
     from feed_axis_sim.sim.machines import build_machine
     return build_machine(cfg)
@@ -172,7 +175,7 @@ def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str
             "wall_s": time.perf_counter() - t0}
 
 
-def _kv_rows(job: Job, base_flat: Mapping[str, Any], variants: Sequence[tuple[int, dict]]) -> list[dict[str, Any]]:
+def _kv_rows(job: Job, base_flat: Mapping[str, Any], variants: Sequence[tuple[int, dict[str, Any]]]) -> list[dict[str, Any]]:
     """The kv sweep's rows for variants that differ in kv alone, stepped together (R rows);
     when the R-row run diverges, each row alone, so that only the diverging ones fail."""
     from feed_axis_sim.analysis.servo_studies import _servo_machine, kv_sweep
