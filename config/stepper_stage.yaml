@@ -78,6 +78,8 @@
       h_max: 1.0e-4             # [s] largest internal integration step (Lawson RK4 sub-steps above it); numerics
     driver:
       mode: voltage             # voltage (constant-voltage L/R drive at V_rated, the paper's eq. (1) input) | chopper
+      # excitation: two_phase (default: both phases on, the catalogue's holding-torque drive, with which the
+      # unknowns are identified) | one_phase (wave drive, as the paper's text and eq. (1) read); docs/stepper_stage.md
       microsteps: 1             # [-] 1 = full step (the paper: 5 um per pulse)
       V_rated: 1.77             # [V] phase voltage of the voltage drive; Table 1
       I_rated: 1.5              # [A] chopper current setting; Table 1
