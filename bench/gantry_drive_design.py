@@ -52,7 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile  # noqa: E402
-from feed_axis_sim.models.gantry import GantryConfig, GantryPlant, phi_functions  # noqa: E402
+from feed_axis_sim.models.gantry_params import GantryConfig  # noqa: E402
+from feed_axis_sim.models.gantry_plant import GantryPlant, phi_functions  # noqa: E402
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, load_parameter_file  # noqa: E402
 
 T_CTRL = 1e-3                 # [s] control period (rates.control_hz = 1000)

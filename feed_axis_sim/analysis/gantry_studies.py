@@ -29,9 +29,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-from feed_axis_sim.models.gantry import (TABLE2_POSITIONS, TABLE2_TEST_HZ, GantryParams,
-                                         modes, simulate_prescribed, tcp_frf)
+from feed_axis_sim.analysis.gantry_modal import TABLE2_POSITIONS, TABLE2_TEST_HZ, modes, tcp_frf
+from feed_axis_sim.analysis.gantry_prescribed import AxisMotion, simulate_prescribed
 from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
+from feed_axis_sim.models.gantry_params import GantryParams
+from feed_axis_sim.typing import FloatArray
 
 __all__ = [
     "IDENTIFIED_PARAMETERS", "ModesRow", "ModesResult", "CouplingRow", "CouplingResult",
@@ -115,9 +117,9 @@ _QI = {n: i for i, n in enumerate(Q_NAMES)}
 class ModeShapes:
     """The modes below f_max at one position, described by shape."""
 
-    f_hz: np.ndarray            # (n,) undamped natural frequencies [Hz]
-    energy: np.ndarray          # (n, 18) kinetic-energy share of each joint coordinate (rows sum to 1)
-    compliance: np.ndarray      # (n, 3) TCP modal compliance t_j² / ω² in X, Y, Z [µm/kN]
+    f_hz: FloatArray            # (n,) undamped natural frequencies [Hz]
+    energy: FloatArray          # (n, 18) kinetic-energy share of each joint coordinate (rows sum to 1)
+    compliance: FloatArray      # (n, 3) TCP modal compliance t_j² / ω² in X, Y, Z [µm/kN]
 
     def dominant(self, i: int, k: int = 3) -> str:
         """The k coordinates with the largest energy share of mode i, e.g. 'phi1z 0.70, ...'."""
@@ -201,7 +203,7 @@ class IdentifyResult:
 
 
 def coupling_deflection(p: GantryParams, start: tuple[float, float, float] = (0.4, 0.0, 0.0),
-                        a_peak: float = 4.5) -> dict[str, np.ndarray]:
+                        a_peak: float = 4.5) -> dict[str, FloatArray]:
     """Quasi-static TCP deflection |A4 K⁻¹ M_q,j| 2 a_peak [µm] (3,) per accelerated axis j: the
     stand-in for the coupling magnitudes (linear, at rest loads, no dynamics)."""
     S = GantryStructure(p)
@@ -233,16 +235,24 @@ def identify_gantry(p: GantryParams | None = None, target: Sequence[Sequence[flo
     p0 = p or GantryParams()
     names = [n for n, *_ in IDENTIFIED_PARAMETERS]
     lin = np.array([n in _LINEAR_PARAMETERS for n in names])
-    tr = lambda v: np.where(lin, v, np.log(np.where(lin, 1.0, v)))      # noqa: E731
-    untr = lambda x: np.where(lin, x, np.exp(np.where(lin, 0.0, x)))    # noqa: E731
+
+    def tr(v: FloatArray) -> FloatArray:
+        # the search runs in log space for the stiffnesses and ratios, linear for the offsets
+        out: FloatArray = np.where(lin, v, np.log(np.where(lin, 1.0, v)))
+        return out
+
+    def untr(x: FloatArray) -> FloatArray:
+        out: FloatArray = np.where(lin, x, np.exp(np.where(lin, 0.0, x)))
+        return out
+
     prior = tr(np.array([pr for _, pr, _, _ in IDENTIFIED_PARAMETERS]))
     lo = tr(np.array([a for _, _, a, _ in IDENTIFIED_PARAMETERS]))
     hi = tr(np.array([b for _, _, _, b in IDENTIFIED_PARAMETERS]))
 
-    def params_of(x: np.ndarray) -> GantryParams:
+    def params_of(x: FloatArray) -> GantryParams:
         return with_values(p0, dict(zip(names, untr(x))))
 
-    def freq_res(x: np.ndarray) -> np.ndarray:
+    def freq_res(x: FloatArray) -> FloatArray:
         pf = params_of(x)
         S = GantryStructure(pf)
         r = []
@@ -253,7 +263,7 @@ def identify_gantry(p: GantryParams | None = None, target: Sequence[Sequence[flo
             r.append(3.0 * min(0.0, math.log(ms.f_hz[0] / (0.95 * tgt[0]))))
         return np.array(r)
 
-    def objective(x: np.ndarray) -> float:
+    def objective(x: FloatArray) -> float:
         try:
             r = freq_res(x)
             c = 0.0
@@ -299,23 +309,23 @@ class ModesRow:
 @dataclass(frozen=True)
 class ModesResult:
     rows: tuple[ModesRow, ...]
-    freqs_hz: np.ndarray                          # FRF frequency grid (n,)
-    frf_y: tuple[np.ndarray, ...]                 # |H_yy| [m/N] per row (n,)
-    frf_x: tuple[np.ndarray, ...]                 # |H_xx| [m/N] per row (n,)
+    freqs_hz: FloatArray                          # FRF frequency grid (n,)
+    frf_y: tuple[FloatArray, ...]                 # |H_yy| [m/N] per row (n,)
+    frf_x: tuple[FloatArray, ...]                 # |H_xx| [m/N] per row (n,)
     table2: tuple[dict[str, Any], ...]            # the Table 2 comparison, by shape (table2_residuals)
     unlisted: tuple[dict[str, Any], ...]          # TCP-visible modes < 300 Hz Table 2 lacks (unlisted_peaks)
 
 
 def gantry_modes(p: GantryParams | None = None,
                  positions_mm: Sequence[tuple[float, float, float]] = MODES_POSITIONS_MM,
-                 f_max: float = 330.0, frf_grid: np.ndarray | None = None) -> ModesResult:
+                 f_max: float = 330.0, frf_grid: FloatArray | None = None) -> ModesResult:
     """Natural frequencies and TCP receptances at tool positions (Table 2, Figs. 7-9)."""
     p = p or GantryParams()
     S = GantryStructure(p)
     grid = np.linspace(20.0, 400.0, 381) if frf_grid is None else np.asarray(frf_grid)
     rows, fy, fx = [], [], []
     for pos in positions_mm:
-        g = tuple(v * 1e-3 for v in pos)
+        g = (pos[0] * 1e-3, pos[1] * 1e-3, pos[2] * 1e-3)
         f, _ = modes(p, g, structure=S)
         rows.append(ModesRow(float(pos[0]), float(pos[1]), float(pos[2]), tuple(float(v) for v in f[f < f_max])))
         fy.append(np.abs(tcp_frf(p, g, grid, "y", structure=S)))
@@ -374,15 +384,16 @@ class CouplingRow:
 class CouplingResult:
     rows: tuple[CouplingRow, ...]
     start_mm: tuple[float, float, float]
-    t: np.ndarray                     # (n,) [s]
-    traces_um: dict[str, np.ndarray]  # moving -> (n, 3) whole TCP deviation (dynamic + sag) [µm]
-    sag_um: dict[str, np.ndarray]     # moving -> (n, 3) the gravity-sag part [µm]
+    t: FloatArray                     # (n,) [s]
+    traces_um: dict[str, FloatArray]  # moving -> (n, 3) whole TCP deviation (dynamic + sag) [µm]
+    sag_um: dict[str, FloatArray]     # moving -> (n, 3) the gravity-sag part [µm]
 
 
-def _motion(moving: str, start: tuple[float, float, float], v: float):
+def _motion(moving: str, start: tuple[float, float, float], v: float) -> AxisMotion:
+    """The paper's speed profile (peak speed v [m/s]) on the axes in ``moving`` from ``start`` [m]."""
     prof = {ax: PaperSpeedProfile(v=v, start=start["xyz".index(ax)]) for ax in moving}
 
-    def f(t: float):
+    def f(t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         pos, vel, acc = list(start), [0.0] * 3, [0.0] * 3
         for ax, pr in prof.items():
             j = "xyz".index(ax)
@@ -391,7 +402,7 @@ def _motion(moving: str, start: tuple[float, float, float], v: float):
     return f
 
 
-def _p2p(d: np.ndarray) -> dict[str, float]:
+def _p2p(d: FloatArray) -> dict[str, float]:
     pp = d.max(axis=0) - d.min(axis=0)
     return {"x": float(pp[0]), "y": float(pp[1]), "z": float(pp[2])}
 
@@ -413,7 +424,7 @@ def gantry_coupling(p: GantryParams | None = None, moves: Sequence[str] = ("x", 
     # the guide stiffness of every step from the carriage tables (bilinear, < 0.1 % median error):
     # three Newton carriage solutions per step would double the study's time
     S = GantryStructure(p, tabulated=True)
-    start = tuple(v_ * 1e-3 for v_ in start_mm)
+    start = (start_mm[0] * 1e-3, start_mm[1] * 1e-3, start_mm[2] * 1e-3)
     rows, traces, sags = [], {}, {}
     t = None
     for mv in moves:
@@ -427,7 +438,7 @@ def gantry_coupling(p: GantryParams | None = None, moves: Sequence[str] = ("x", 
         win = {c: tuple(float(np.ptp(d[(t >= a) & (t <= b), j])) for a, b in COUPLING_WINDOWS_S)
                for j, c in enumerate("xyz")}
         rows.append(CouplingRow(moving=mv, dev_um=_p2p(d), dynamic_um=_p2p(dyn), sag_um=_p2p(sg), windows_um=win))
-    return CouplingResult(rows=tuple(rows), start_mm=tuple(float(s) for s in start_mm),
+    return CouplingResult(rows=tuple(rows), start_mm=(float(start_mm[0]), float(start_mm[1]), float(start_mm[2])),
                           t=t if t is not None else np.zeros(0), traces_um=traces, sag_um=sags)
 
 
@@ -532,7 +543,7 @@ def plot_coupling(res: CouplingResult, path: str) -> None:
 def _main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
-    from feed_axis_sim.models.gantry import GantryConfig
+    from feed_axis_sim.models.gantry_params import GantryConfig
     from feed_axis_sim.params import load_parameter_file
     ap = argparse.ArgumentParser(prog="python -m feed_axis_sim.analysis.gantry_studies",
                                  description="text reports of the gantry studies (seed paper 002)")

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from feed_axis_sim.typing import FloatArray
+
 __all__ = ["PaperSpeedProfile"]
 
 
@@ -57,7 +59,7 @@ class PaperSpeedProfile:
             x += V * T * (s**3 - 0.5 * s**4)
         return x, v, a
 
-    def sample_array(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample_array(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Vectorised :meth:`sample` over t (n,)."""
         out = np.array([self.sample(float(ti)) for ti in np.atleast_1d(t)])
         return out[:, 0], out[:, 1], out[:, 2]

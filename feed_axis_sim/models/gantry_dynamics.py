@@ -52,12 +52,14 @@ what couples an X acceleration into the TCP's Z (docs/gantry.md, "Coupling").
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
+from feed_axis_sim.models.gantry_params import DampingParams, GantryParams
 from feed_axis_sim.models.hertz_contact import carriage_force, carriage_state, carriage_table
+from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["Q_NAMES", "G_NAMES", "GantryStructure", "skew", "GRAVITY"]
 
@@ -71,18 +73,19 @@ _UPSTREAM = ((0,), (0, 1), (0, 1, 2), (0, 1, 2))
 _EX, _EY, _EZ = np.eye(3)
 
 
-def skew(r: np.ndarray) -> np.ndarray:
-    """[r]× with [r]× v = r × v."""
+def skew(r: FloatArray) -> FloatArray:
+    """The cross-product matrix [r]× (3, 3) of r (3,), [r]× v = r × v (units of r)."""
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
 
 
-def _joint_cols(i: int) -> np.ndarray:
-    """q indices of joint i's (t, φ): translations 3i..3i+2, rotations 9+3i..9+3i+2."""
-    return np.r_[3 * i:3 * i + 3, 9 + 3 * i:12 + 3 * i]
+def _joint_cols(i: int) -> IntArray:
+    """q indices (6,) of joint i's (t, φ): translations 3i..3i+2, rotations 9+3i..9+3i+2."""
+    return np.array([3 * i, 3 * i + 1, 3 * i + 2, 9 + 3 * i, 10 + 3 * i, 11 + 3 * i], dtype=np.int64)
 
 
-def _point_T(p: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Row (6,) mapping a joint's (t, φ) to the displacement of point p along n."""
+def _point_T(p: FloatArray, n: FloatArray) -> FloatArray:
+    """Row (6,) mapping a joint's (t [m], φ [rad]) to the displacement [m] of point p (3,) [m]
+    (relative to the joint centre) along the unit vector n (3,)."""
     return n @ np.hstack([np.eye(3), -skew(p)])
 
 
@@ -107,10 +110,15 @@ class _Geo:
 class GantryStructure:
     """Precomputed coefficient matrices of the 21-coordinate equations; pure functions of g.
 
+    Coordinates z = [g; q] (21,): g = (x2g, y1g, z3g) [m], q the 18 joint deformations
+    (9 translations [m], 9 rotations [rad]). Matrices acting on z are in SI per coordinate
+    (M [kg, kg m, kg m²], K [N/m, N/rad, N m/rad]); forces are [N] on translations and [N m]
+    on rotations. g (3,) and the axis accelerations a = g̈ (3,) [m/s²] are the arguments.
+
     Parameters
     ----------
     p : GantryParams
-        (see :mod:`feed_axis_sim.models.gantry`): ``bodies``, ``geometry``, ``guides``,
+        (:mod:`feed_axis_sim.models.gantry_params`): ``bodies``, ``geometry``, ``guides``,
         ``drive_stiffness``.
     tabulated : bool
         The carriage stiffness of the three joints from a
@@ -120,7 +128,7 @@ class GantryStructure:
         studies and the identification the Newton solution.
     """
 
-    def __init__(self, p: Any, tabulated: bool = False) -> None:
+    def __init__(self, p: GantryParams, tabulated: bool = False) -> None:
         self.tabulated = tabulated
         b, ge = p.bodies, p.geometry
         self.geo = _Geo(**{f: getattr(ge, f) for f in _Geo.__dataclass_fields__})
@@ -133,9 +141,9 @@ class GantryStructure:
         self.E = [np.column_stack([0 * _EX, _EY, 0 * _EZ]), np.column_stack([_EX, _EY, 0 * _EZ]),
                   np.eye(3), np.eye(3)]
         # A_k(g) = A0_k + x2g Ax_k + z3g Az_k  (exact: the points are affine in g)
-        A0 = [self._A(k, 0.0, 0.0) for k in range(4)]
-        Ax = [self._A(k, 1.0, 0.0) - A0[k] for k in range(4)]
-        Az = [self._A(k, 0.0, 1.0) - A0[k] for k in range(4)]
+        A0: list[FloatArray] = [self._A(k, 0.0, 0.0) for k in range(4)]
+        Ax: list[FloatArray] = [self._A(k, 1.0, 0.0) - A0[k] for k in range(4)]
+        Az: list[FloatArray] = [self._A(k, 0.0, 1.0) - A0[k] for k in range(4)]
         self.A0, self.Ax, self.Az = A0, Ax, Az
         Bq = []
         for k in range(4):
@@ -153,8 +161,10 @@ class GantryStructure:
             Br = np.hstack([np.zeros((3, 3)), Bq[k]])
             Mrot += Br.T @ self.J[k] @ Br
 
-        def S(X: list, Y: list) -> np.ndarray:
-            return sum(m[k] * X[k].T @ Y[k] for k in range(4))
+        def S(X: list[FloatArray], Y: list[FloatArray]) -> FloatArray:
+            # Σ_k m_k X_kᵀ Y_k over the four bodies
+            out: FloatArray = sum((m[k] * X[k].T @ Y[k] for k in range(4)), np.zeros((X[0].shape[1], Y[0].shape[1])))
+            return out
 
         self.M00 = S(G0, G0) + Mrot
         self.Mx = S(G0, Gx) + S(Gx, G0)
@@ -162,7 +172,7 @@ class GantryStructure:
         self.Mxx, self.Mzz = S(Gx, Gx), S(Gz, Gz)
         self.Mxz = S(Gx, Gz) + S(Gz, Gx)
         # Σ m J0ᵀ A_kj (21x18), affine in g: for j = X and Z
-        self.Hj = {}
+        self.Hj: dict[str, tuple[FloatArray, FloatArray, FloatArray]] = {}
         for j, Aj in (("x", Ax), ("z", Az)):
             self.Hj[j] = (S(G0, Aj), S(Gx, Aj), S(Gz, Aj))
         # g-row terms Σ_k m_k E_k[:, i]ᵀ A_k,l  (i in X,Y,Z; l in X,Z) and gravity e_zᵀ A_k,l
@@ -170,14 +180,14 @@ class GantryStructure:
                   for i in range(3) for l, Aj in (("x", Ax), ("z", Az))}
         self.Tg = {l: sum(m[k] * _EZ @ Aj[k] for k in range(4)) for l, Aj in (("x", Ax), ("z", Az))}
         # gravity generalised force  -g Σ m J0ᵀ e_z  (affine in g)
-        self.fg0 = -GRAVITY * sum(m[k] * G0[k].T @ _EZ for k in range(4))
-        self.fgx = -GRAVITY * sum(m[k] * Gx[k].T @ _EZ for k in range(4))
-        self.fgz = -GRAVITY * sum(m[k] * Gz[k].T @ _EZ for k in range(4))
+        self.fg0: FloatArray = -GRAVITY * sum(m[k] * G0[k].T @ _EZ for k in range(4))
+        self.fgx: FloatArray = -GRAVITY * sum(m[k] * Gx[k].T @ _EZ for k in range(4))
+        self.fgz: FloatArray = -GRAVITY * sum(m[k] * Gz[k].T @ _EZ for k in range(4))
         self._build_joint_springs()
         self._build_fast_forms()
 
     # --- kinematics --------------------------------------------------------------------------
-    def points(self, x2g: float, z3g: float) -> tuple[np.ndarray, np.ndarray]:
+    def points(self, x2g: float, z3g: float) -> tuple[FloatArray, FloatArray]:
         """Joint centres O (3, 3) and centres of gravity P (4, 3) relative to O1 [m]."""
         g = self.geo
         O1 = np.zeros(3)
@@ -188,7 +198,8 @@ class GantryStructure:
         P4 = P3 + np.array([0.0, 0.0, -g.h4])
         return np.array([O1, O2, O3]), np.array([P1, O2, P3, P4])
 
-    def _A(self, k: int, x2g: float, z3g: float) -> np.ndarray:
+    def _A(self, k: int, x2g: float, z3g: float) -> FloatArray:
+        """A_k (3, 18) from the lever arms P_k - O_i of the joints upstream of body k, at (x2g, z3g) [m]."""
         O, P = self.points(x2g, z3g)
         A = np.zeros((3, _NQ))
         for i in _UPSTREAM[k]:
@@ -196,32 +207,40 @@ class GantryStructure:
             A[:, 9 + 3 * i:12 + 3 * i] = -skew(P[k] - O[i])
         return A
 
-    def A(self, k: int, g: np.ndarray) -> np.ndarray:
-        """A_k(g) (3, 18): elastic displacement of body k's CG (k = 3: the TCP) per q."""
-        return self.A0[k] + g[0] * self.Ax[k] + g[2] * self.Az[k]
+    def A(self, k: int, g: FloatArray) -> FloatArray:
+        """A_k(g) (3, 18): elastic displacement [m] of body k's CG (k = 3: the TCP) per q [m, rad]."""
+        A: FloatArray = self.A0[k] + g[0] * self.Ax[k] + g[2] * self.Az[k]
+        return A
 
-    def tcp_nominal(self, g: np.ndarray) -> np.ndarray:
+    def tcp_nominal(self, g: FloatArray) -> FloatArray:
         """Nominal TCP (3,) [m] in machine coordinates (O1 at y = y1g, x = 0, z = 0)."""
         _, P = self.points(g[0], g[2])
-        return P[3] + np.array([0.0, g[1], 0.0])
+        tcp: FloatArray = P[3] + np.array([0.0, g[1], 0.0])
+        return tcp
 
     # --- matrices ----------------------------------------------------------------------------
-    def mass(self, g: np.ndarray) -> np.ndarray:
+    def mass(self, g: FloatArray) -> FloatArray:
         """M(g) (21, 21) without the drives' own inertia [kg, kg m, kg m²]."""
         x, z = g[0], g[2]
         return (np.array([1.0, x, z, x * x, z * z, x * z]) @ self._Mstack).reshape(_NZ, _NZ)
 
-    def _H(self, j: str, g: np.ndarray) -> np.ndarray:
+    def _H(self, j: str, g: FloatArray) -> FloatArray:
+        """Σ_k m_k J0_kᵀ A_k,j (21, 18) [kg, kg m] at g: the Coriolis / inertial-stiffness coefficient of axis j ("x" or "z")."""
         H0, Hx, Hz = self.Hj[j]
-        return H0 + g[0] * Hx + g[2] * Hz
+        H: FloatArray = H0 + g[0] * Hx + g[2] * Hz
+        return H
 
-    def coriolis(self, g: np.ndarray, gd: np.ndarray) -> np.ndarray:
-        """C(g, ġ) (21, 18), acting on q̇."""
-        return 2.0 * (gd[0] * self._H("x", g) + gd[2] * self._H("z", g))
+    def coriolis(self, g: FloatArray, gd: FloatArray) -> FloatArray:
+        """C(g, ġ) (21, 18) acting on q̇, ġ (3,) [m/s]: Coriolis forces [N, N m] per q̇ [m/s, rad/s]."""
+        C: FloatArray = 2.0 * (gd[0] * self._H("x", g) + gd[2] * self._H("z", g))
+        return C
 
-    def k_inertial(self, g: np.ndarray, a: np.ndarray, gravity: bool) -> np.ndarray:
-        """Inertial and gravitational part of K(g, g̈) (21, 18), acting on q."""
-        K = a[0] * self._H("x", g) + a[2] * self._H("z", g)
+    def k_inertial(self, g: FloatArray, a: FloatArray, gravity: bool) -> FloatArray:
+        """Inertial and gravitational part of K(g, g̈) (21, 18), acting on q; a = g̈ (3,) [m/s²].
+
+        ``gravity``: include the weight's terms (the equations of motion carry the weight).
+        """
+        K: FloatArray = a[0] * self._H("x", g) + a[2] * self._H("z", g)
         for row, l in ((0, "x"), (2, "z")):
             r = sum(a[i] * self.T[(i, l)] for i in range(3))
             if gravity:
@@ -229,9 +248,10 @@ class GantryStructure:
             K[row] += r
         return K
 
-    def gravity_force(self, g: np.ndarray) -> np.ndarray:
+    def gravity_force(self, g: FloatArray) -> FloatArray:
         """-∂(Σ m g Z_k)/∂z at q = 0 (21,) [N, N m]."""
-        return self.fg0 + g[0] * self.fgx + g[2] * self.fgz
+        f: FloatArray = self.fg0 + g[0] * self.fgx + g[2] * self.fgz
+        return f
 
     # --- joint springs ----------------------------------------------------------------------
     def _build_joint_springs(self) -> None:
@@ -244,19 +264,19 @@ class GantryStructure:
         for s in (-sx, sx):                     # the two gantry-side Y screws (dual drive)
             t = _point_T(np.array([s, 0.0, g.zY]), _EY)
             K1y += self.ks.k_y * np.outer(t, t)
-        self.K1_screw = K1y
+        self.K1_screw: FloatArray = K1y
         # joint 2 (ram on the beam's front face): carriages at (±s2/2, 0, ±a2/2) about O2,
         # normal Y, lateral Z (the rails run along X); the X screw at O2
         self.car2 = np.array([[px, 0.0, pz] for px in (-0.5 * g.s2, 0.5 * g.s2) for pz in (-0.5 * g.a2, 0.5 * g.a2)])
         self.T2 = np.array([[_point_T(p, _EZ), _point_T(p, _EY)] for p in self.car2])
         t = _point_T(np.zeros(3), _EX)
-        self.K2_screw = self.ks.k_x * np.outer(t, t)
+        self.K2_screw: FloatArray = self.ks.k_x * np.outer(t, t)
         # joint 3 (headstock on the ram): carriages at (±a3/2, 0, ±s3/2) about O3, normal Y,
         # lateral X (the rails run along Z); the Z screw at O3
         self.car3 = np.array([[px, 0.0, pz] for px in (-0.5 * g.a3, 0.5 * g.a3) for pz in (-0.5 * g.s3, 0.5 * g.s3)])
         self.T3 = np.array([[_point_T(p, _EX), _point_T(p, _EY)] for p in self.car3])
         t = _point_T(np.zeros(3), _EZ)
-        self.K3_screw = self.ks.k_z * np.outer(t, t)
+        self.K3_screw: FloatArray = self.ks.k_z * np.outer(t, t)
         self.cols = [_joint_cols(i) for i in range(3)]
         self.c1 = self.cols[0]
 
@@ -272,7 +292,7 @@ class GantryStructure:
         basis_g = (np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))
         basis_a = (np.zeros(3), *np.eye(3))
 
-        def loads(g: np.ndarray, a: np.ndarray) -> np.ndarray:
+        def loads(g: FloatArray, a: FloatArray) -> FloatArray:
             return np.concatenate([np.concatenate(tr) for tr in self._joint_loads_direct(g, a)])
         F = np.array([[loads(gb, ab) for ab in basis_a] for gb in basis_g])     # (3, 4, 24)
         C = F.copy()
@@ -280,10 +300,10 @@ class GantryStructure:
         C[:, 1:] -= C[:, :1]
         self._load_coef = C.reshape(12, 24).T                                      # (24, 12)
         # K_i (6x6) = W_i @ vec(Kc) with Kc (4 carriages, 2, 2)
-        self._W = [np.einsum("cai,cbj->ijcab", T, T).reshape(36, 16) for T in (self.T1, self.T2, self.T3)]
+        self._W: list[FloatArray] = [np.einsum("cai,cbj->ijcab", T, T).reshape(36, 16) for T in (self.T1, self.T2, self.T3)]
         self._W1 = self._W[0]
         self._Tflat = [np.ascontiguousarray(T.reshape(8, 6)) for T in (self.T1, self.T2, self.T3)]
-        self._screw = (self.K1_screw, self.K2_screw, self.K3_screw)
+        self._screw: tuple[FloatArray, FloatArray, FloatArray] = (self.K1_screw, self.K2_screw, self.K3_screw)
         self._guide = (self.guides.joint1, self.guides.joint2, self.guides.joint3)
         self._tables = tuple(carriage_table(gd) for gd in self._guide) if self.tabulated else None
         if self._tables is not None:
@@ -295,11 +315,10 @@ class GantryStructure:
             self._tab_off = {m: np.repeat(np.arange(3) * self._tab_n**2, m) for m in (4, 8)}
             self._tab_span = {m: np.repeat([ti.span for ti in t], m) for m in (4, 8)}
             self._tab_df = {m: np.repeat([ti.df for ti in t], m) for m in (4, 8)}
-        self._c1_rows, self._c1_cols = np.ix_(self.c1 + 3, self.c1)
         self._blk = [np.ix_(c, c) for c in self.cols]
         self._blk_rows = [np.ix_(c + 3, c) for c in self.cols]
 
-    def carriage_loads(self, g: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def carriage_loads(self, g: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Lateral (X) and normal loads (4,), (4,) [N] on the beam carriages, eqs. (8)-(10).
 
         Weight plus the quasi-static inertial forces -m_k E_k g̈ of every body at its CG,
@@ -310,13 +329,13 @@ class GantryStructure:
         L = self.all_carriage_loads(g, a)
         return L[0, 0], L[0, 1]
 
-    def all_carriage_loads(self, g: np.ndarray, a: np.ndarray) -> np.ndarray:
+    def all_carriage_loads(self, g: FloatArray, a: FloatArray) -> FloatArray:
         """(lateral, normal) loads (3, 2, 4) [N] of the carriages of joints 1, 2, 3 (eqs. 8-10)."""
         w = np.outer([1.0, g[0], g[2]], [1.0, a[0], a[1], a[2]]).ravel()
         return (self._load_coef @ w).reshape(3, 2, 4)
 
-    def _wrench(self, bodies: tuple[int, ...], O: np.ndarray, P: np.ndarray, a: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def _wrench(self, bodies: tuple[int, ...], O: FloatArray, P: FloatArray, a: FloatArray
+                ) -> tuple[FloatArray, FloatArray]:
         """Resultant F and moment about O of weight and inertial forces -m_k E_k g̈ of ``bodies``."""
         F = np.zeros(3)
         Mo = np.zeros(3)
@@ -326,7 +345,7 @@ class GantryStructure:
             Mo += np.cross(P[k] - O, Fk)
         return F, Mo
 
-    def _joint_loads_direct(self, g: np.ndarray, a: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    def _joint_loads_direct(self, g: FloatArray, a: FloatArray) -> tuple[tuple[FloatArray, FloatArray], ...]:
         """(lateral, normal) carriage loads [N] of joints 1, 2, 3, each (4,), (4,); eqs. (8)-(10).
 
         Every joint carries the weight and the quasi-static inertial forces of the bodies
@@ -356,11 +375,11 @@ class GantryStructure:
         T3 = F[0] / 4.0 + Mo[1] * zc / np.sum(zc**2)
         return (T1, R1), (T2, -Ly), (T3, -Ly3)
 
-    def _carriage_loads_direct(self, g: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Joint 1's (lateral, normal) loads from the statics (reference for the fast form)."""
+    def _carriage_loads_direct(self, g: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Joint 1's (lateral, normal) loads (4,), (4,) [N] from the statics (reference for the fast form)."""
         return self._joint_loads_direct(g, a)[0]
 
-    def _carriage_kd(self, i: int, lat: np.ndarray, nor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _carriage_kd(self, i: int, lat: FloatArray, nor: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Tangent stiffness (4, 2, 2) [N/m] and displacement (4, 2) [m] of joint i's carriages
         under the loads (lateral, normal): eq. (6) inverted per carriage (table or Newton)."""
         if self._tables is not None:
@@ -369,8 +388,9 @@ class GantryStructure:
         d, Kc, _ = carriage_state(self._guide[i], lat, nor)
         return Kc, d
 
-    def _stacked_state(self, lat: np.ndarray, nor: np.ndarray) -> np.ndarray:
-        """:meth:`CarriageStiffnessTable.state` of joints 1-3 at once: lat, nor (3 m,), m per joint."""
+    def _stacked_state(self, lat: FloatArray, nor: FloatArray) -> FloatArray:
+        """:meth:`CarriageStiffnessTable.state` of joints 1-3 at once: loads lat, nor (3 m,) [N], m carriages
+        per joint, joint-major; returns (3 m, 5): k_ll, k_ln, k_nn [N/m], d_lat, d_norm [m]."""
         m = lat.size // 3
         n = self._tab_n
         span, df = self._tab_span[m], self._tab_df[m]
@@ -380,10 +400,14 @@ class GantryStructure:
         wu, wv = (u - iu)[:, None], (v - iv)[:, None]
         r = self._tab_off[m] + iu * n + iv
         c = self._tab_flat[np.concatenate([r, r + 1, r + n, r + n + 1])].reshape(4, -1, 5)
-        return (1.0 - wu) * ((1.0 - wv) * c[0] + wv * c[1]) + wu * ((1.0 - wv) * c[2] + wv * c[3])
+        st: FloatArray = (1.0 - wu) * ((1.0 - wv) * c[0] + wv * c[1]) + wu * ((1.0 - wv) * c[2] + wv * c[3])
+        return st
 
-    def joint_blocks(self, g: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """K_1, K_2, K_3 (6, 6) of the three joints at g and g̈ (eq. 7 on the loads of eqs. 8-10)."""
+    def joint_blocks(self, g: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """K_1, K_2, K_3 (6, 6) of the three joints at g and g̈ (eq. 7 on the loads of eqs. 8-10).
+
+        Each acts on the joint's (t [m], φ [rad]) and includes its screw; [N/m, N/rad, N m/rad].
+        """
         L = self.all_carriage_loads(g, a)
         out = []
         if self._tables is not None:
@@ -396,8 +420,8 @@ class GantryStructure:
             out.append((self._W[i] @ Kc.ravel()).reshape(6, 6) + self._screw[i])
         return out[0], out[1], out[2]
 
-    def joint_offset(self, g: np.ndarray, a: np.ndarray, gravity: bool) -> np.ndarray:
-        """Exact-force offset b(g, g̈) (18,): the joint force is K_joint(g, g̈) q + b.
+    def joint_offset(self, g: FloatArray, a: FloatArray, gravity: bool) -> FloatArray:
+        """Exact-force offset b(g, g̈) (18,) [N, N m]: the joint force is K_joint(g, g̈) q + b.
 
         Each carriage's contact force is its Hertz force (eq. 6 inverted per row, not the
         tangent stiffness times the whole deflection): with the loads L of eqs. (8)-(10), the
@@ -413,9 +437,9 @@ class GantryStructure:
         """
         return self.joint_eval(g, a, gravity)[1]
 
-    def joint_eval(self, g: np.ndarray, a: np.ndarray, gravity: bool
-                   ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-        """(K_1, K_2, K_3) of :meth:`joint_blocks` and b of :meth:`joint_offset` from one lookup."""
+    def joint_eval(self, g: FloatArray, a: FloatArray, gravity: bool
+                   ) -> tuple[tuple[FloatArray, FloatArray, FloatArray], FloatArray]:
+        """(K_1, K_2, K_3) (6, 6) of :meth:`joint_blocks` and b (18,) of :meth:`joint_offset` from one lookup."""
         L = self.all_carriage_loads(g, a)
         Lr = self.all_carriage_loads(g, np.zeros(3)) if not gravity else np.zeros_like(L)
         b = np.zeros(_NQ)
@@ -443,7 +467,7 @@ class GantryStructure:
             blocks.append((self._W[i] @ Kc.ravel()).reshape(6, 6) + self._screw[i])
         return (blocks[0], blocks[1], blocks[2]), b
 
-    def exact_joint_force(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def exact_joint_force(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Joint force (18,) [N, N m] and its tangent (18, 18) at the deflection q from the
         preloaded, unloaded guides: every carriage's exact Hertz force (eq. 6 inverted per row,
         :func:`~feed_axis_sim.models.hertz_contact.carriage_force`) plus the linear screws."""
@@ -458,10 +482,11 @@ class GantryStructure:
             K[np.ix_(c, c)] += (self._W[i] @ Kc.ravel()).reshape(6, 6) + self._screw[i]
         return f, K
 
-    def static_solution(self, f: np.ndarray, q0: np.ndarray | None = None, tol: float = 1e-10,
-                        iterations: int = 30) -> np.ndarray:
-        """q (18,) with exact_joint_force(q) = f: the static deflection under the generalised
-        force f (18,), solved by Newton on the exact Hertz forces of all twelve carriages."""
+    def static_solution(self, f: FloatArray, q0: FloatArray | None = None, tol: float = 1e-10,
+                        iterations: int = 30) -> FloatArray:
+        """q (18,) [m, rad] with exact_joint_force(q) = f: the static deflection under the generalised
+        force f (18,) [N, N m], solved by Newton on the exact Hertz forces of all twelve carriages,
+        from q0 (zeros if not given) until the step is below tol relative to |q|."""
         q = np.zeros(_NQ) if q0 is None else np.array(q0, dtype=float)
         for _ in range(iterations):
             F, K = self.exact_joint_force(q)
@@ -471,14 +496,14 @@ class GantryStructure:
                 break
         return q
 
-    def gravity_sag(self, g: np.ndarray, q0: np.ndarray | None = None) -> np.ndarray:
+    def gravity_sag(self, g: FloatArray, q0: FloatArray | None = None) -> FloatArray:
         """Static deflection q_w(g) (18,) under the weight at configuration g (section 5.2, "the
         static deformation error of the system"): the static solution at the current
         configuration, exact Hertz forces; the TCP sag is A(3, g) q_w."""
         return self.static_solution(self.gravity_force(np.asarray(g, dtype=float))[3:], q0)
 
-    def joint1_stiffness(self, g: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """K1 (6, 6) of joint 1 at configuration g and axis accelerations a (eq. 7)."""
+    def joint1_stiffness(self, g: FloatArray, a: FloatArray) -> FloatArray:
+        """K1 (6, 6) [N/m, N/rad, N m/rad] of joint 1 at configuration g and axis accelerations a (eq. 7)."""
         T, R = self.carriage_loads(g, a)
         if self._tables is not None:
             k = self._tables[0].entries(T, R)
@@ -487,41 +512,54 @@ class GantryStructure:
             _, Kc, _ = carriage_state(self.guides.joint1, T, R)
         return (self._W1 @ Kc.ravel()).reshape(6, 6) + self.K1_screw
 
-    def k_full(self, g: np.ndarray, a: np.ndarray, gravity: bool) -> np.ndarray:
-        """K(g, g̈) (21, 18) acting on q: joint springs plus the inertial/gravity terms."""
+    def k_full(self, g: FloatArray, a: FloatArray, gravity: bool) -> FloatArray:
+        """K(g, g̈) (21, 18) acting on q: joint springs plus the inertial/gravity terms [N/m, N/rad, N m/rad]."""
         x, z = g[0], g[2]
         cq = np.array([a[0], a[0] * x, a[0] * z, a[2], a[2] * x, a[2] * z])
-        K = (cq @ self._Hstack.reshape(6, -1)).reshape(_NZ, _NQ)
+        K: FloatArray = (cq @ self._Hstack.reshape(6, -1)).reshape(_NZ, _NQ)
         w = np.array([a[0], a[1], a[2], 1.0 if gravity else 0.0])
         K[(0, 2), :] += (w @ self._Tstack.reshape(4, -1)).reshape(2, _NQ)
         for blk, Ki in zip(self._blk_rows, self.joint_blocks(g, a)):
             K[blk] += Ki
         return K
 
-    def joint_force(self, g: np.ndarray, a: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """K_joint(g, g̈) q (18,) without forming the 18x18 matrix."""
+    def joint_force(self, g: FloatArray, a: FloatArray, q: FloatArray) -> FloatArray:
+        """K_joint(g, g̈) q (18,) [N, N m] for q (18,), without forming the 18x18 matrix."""
         f = np.zeros(_NQ)
         for c, Ki in zip(self.cols, self.joint_blocks(g, a)):
             f[c] += Ki @ q[c]
         return f
 
-    def inertial_force(self, g: np.ndarray, a: np.ndarray, gd: np.ndarray, q: np.ndarray,
-                       qd: np.ndarray, gravity: bool) -> np.ndarray:
-        """k_inertial(g, g̈) q + coriolis(g, ġ) q̇ (21,), from the stacked coefficients."""
+    def inertial_force(self, g: FloatArray, a: FloatArray, gd: FloatArray, q: FloatArray,
+                       qd: FloatArray, gravity: bool) -> FloatArray:
+        """k_inertial(g, g̈) q + coriolis(g, ġ) q̇ (21,) [N, N m], from the stacked coefficients.
+
+        gd = ġ (3,) [m/s], q (18,), qd = q̇ (18,).
+        """
         x, z = g[0], g[2]
         Hq = (self._Hstack @ q).reshape(6, _NZ)
         Hv = (self._Hstack @ qd).reshape(6, _NZ)
         cq = np.array([a[0], a[0] * x, a[0] * z, a[2], a[2] * x, a[2] * z])
         cv = 2.0 * np.array([gd[0], gd[0] * x, gd[0] * z, gd[2], gd[2] * x, gd[2] * z])
-        f = cq @ Hq + cv @ Hv
+        f: FloatArray = cq @ Hq + cv @ Hv
         Tq = (self._Tstack @ q).reshape(4, 2)
         w = np.array([a[0], a[1], a[2], 1.0 if gravity else 0.0])
         f[0] += w @ Tq[:, 0]
         f[2] += w @ Tq[:, 1]
         return f
 
-    def joint_stiffness(self, g: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """K_joint (18, 18), eq. (2) generalised to point springs; depends on g and g̈ (all joints)."""
+    def joint_damping(self, damping: DampingParams) -> FloatArray:
+        """Viscous joint damping c_i of eq. (5) (18,) [N s/m, N m s/rad]: (2ζ / 2πf_ref) K_ii.
+
+        K_ii is the diagonal of the joint stiffness at the centre position at rest, so the
+        damping matrix is constant (the paper's eq. 5 fixes c_i, not a modal damping).
+        """
+        K = self.joint_stiffness(np.zeros(3), np.zeros(3))
+        out: FloatArray = 2.0 * damping.zeta / (2.0 * math.pi * damping.f_ref) * np.diag(K)
+        return out
+
+    def joint_stiffness(self, g: FloatArray, a: FloatArray) -> FloatArray:
+        """K_joint (18, 18) [N/m, N/rad, N m/rad], eq. (2) generalised to point springs; depends on g and g̈."""
         K = np.zeros((_NQ, _NQ))
         for blk, Ki in zip(self._blk, self.joint_blocks(g, a)):
             K[blk] += Ki

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from feed_axis_sim.params import ParameterError, spec
+from feed_axis_sim.typing import FloatArray
 
 __all__ = [
     "GuideParams",
@@ -115,37 +116,43 @@ def hertz_constant(D_w: float, conformity: float, E: float, nu: float) -> float:
     Eell = 1.0 + (math.pi / 2.0 - 1.0) / a_r             # elliptic integral of the 2nd kind
     Fell = math.pi / 2.0 + (math.pi / 2.0 - 1.0) * math.log(a_r)   # of the 1st kind
     E_eff = E / (1.0 - nu * nu)                          # E' of two equal bodies
-    return Fell * (9.0 / (2.0 * Eell * R)) ** (1.0 / 3.0) * (1.0 / (math.pi * k * E_eff)) ** (2.0 / 3.0)
+    return float(Fell * (9.0 / (2.0 * Eell * R)) ** (1.0 / 3.0) * (1.0 / (math.pi * k * E_eff)) ** (2.0 / 3.0))
 
 
 def sphere_on_flat_approach(Q: float, r: float, E: float, nu: float) -> float:
-    """Closed-form Hertz approach of a sphere (radius r) on a flat, same material [m].
+    """Closed-form Hertz approach δ [m] of a sphere of radius r [m] on a flat, same material.
 
-    δ = (9 Q² / (16 r E*²))^(1/3),  1/E* = 2 (1 - ν²)/E.
+    δ = (9 Q² / (16 r E*²))^(1/3),  1/E* = 2 (1 - ν²)/E; Q the load [N], E [Pa].
     """
     E_star = E / (2.0 * (1.0 - nu * nu))
-    return (9.0 * Q * Q / (16.0 * r * E_star**2)) ** (1.0 / 3.0)
+    return float((9.0 * Q * Q / (16.0 * r * E_star**2)) ** (1.0 / 3.0))
 
 
 def sphere_on_flat_stiffness(Q: float, r: float, E: float, nu: float) -> float:
-    """Closed-form contact stiffness dQ/dδ = 2 a E* = (6 E*² r Q)^(1/3) [N/m]."""
+    """Closed-form contact stiffness dQ/dδ = 2 a E* = (6 E*² r Q)^(1/3) [N/m] of a sphere
+    (radius r [m], load Q [N]) on a flat, same material (E [Pa], ν)."""
     E_star = E / (2.0 * (1.0 - nu * nu))
-    return (6.0 * E_star**2 * r * Q) ** (1.0 / 3.0)
+    return float((6.0 * E_star**2 * r * Q) ** (1.0 / 3.0))
 
 
-def ball_load(delta: np.ndarray | float, K_n: float) -> np.ndarray:
-    """Q(δ) = (max(δ,0)/K_n)^(3/2) [N], the inverse of eq. (6); zero when lifted off."""
+def ball_load(delta: FloatArray | float, K_n: float) -> FloatArray:
+    """Q(δ) = (max(δ,0)/K_n)^(3/2) [N], the inverse of eq. (6); zero when lifted off.
+
+    δ [m] of any shape, K_n [m/N^(2/3)]; Q has the shape of δ.
+    """
     d = np.maximum(np.asarray(delta, dtype=float), 0.0)
-    return (d / K_n) ** 1.5
+    Q: FloatArray = (d / K_n) ** 1.5
+    return Q
 
 
-def ball_stiffness(delta: np.ndarray | float, K_n: float) -> np.ndarray:
-    """dQ/dδ = 1.5 δ^(1/2) / K_n^(3/2) [N/m], eq. (7) for one ball."""
+def ball_stiffness(delta: FloatArray | float, K_n: float) -> FloatArray:
+    """dQ/dδ = 1.5 δ^(1/2) / K_n^(3/2) [N/m], eq. (7) for one ball; the shape of δ [m]."""
     d = np.maximum(np.asarray(delta, dtype=float), 0.0)
-    return 1.5 * np.sqrt(d) / K_n**1.5
+    k: FloatArray = 1.5 * np.sqrt(d) / K_n**1.5
+    return k
 
 
-def _row_normals(alpha: float) -> np.ndarray:
+def _row_normals(alpha: float) -> FloatArray:
     """Unit vectors (lateral, normal) along which each row's approach grows, shape (4, 2).
 
     Rows 0, 1 carry a normal (downward, -z) load; rows 2, 3 a reverse (lift) load.
@@ -165,8 +172,8 @@ def carriage_stiffness_preload(g: GuideParams) -> float:
     return 4.0 * g.z * math.sin(a) ** 2 * float(ball_stiffness(d0, g.K_n))
 
 
-def carriage_state(g: GuideParams, F_lat: np.ndarray, F_norm: np.ndarray,
-                   iterations: int = 40, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def carriage_state(g: GuideParams, F_lat: FloatArray, F_norm: FloatArray,
+                   iterations: int = 40, tol: float = 1e-10) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Equilibrium of carriages under external loads; vectorised over carriages.
 
     Parameters
@@ -215,7 +222,7 @@ def carriage_state(g: GuideParams, F_lat: np.ndarray, F_norm: np.ndarray,
     return d, K, Q
 
 
-def carriage_force(g: GuideParams, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def carriage_force(g: GuideParams, d: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Contact force and tangent stiffness of carriages at a given displacement; no iteration.
 
     Eq. (6) inverted per row, Q = (δ/K_n)^(3/2) with δ = δ0 + n·d (lifted rows carry
@@ -247,8 +254,11 @@ def carriage_force(g: GuideParams, d: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.stack([R[:, 0], -R[:, 1]], axis=1), K
 
 
-def _solve2(K: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Batched 2x2 solve K x = r (Cramer's rule; faster than np.linalg.solve for tiny systems)."""
+def _solve2(K: FloatArray, r: FloatArray) -> FloatArray:
+    """Batched 2x2 solve K x = r: K (n, 2, 2), r (n, 2) -> x (n, 2).
+
+    Cramer's rule: np.linalg.solve's per-call overhead dominates for 2x2 systems.
+    """
     a, b, c, d = K[:, 0, 0], K[:, 0, 1], K[:, 1, 0], K[:, 1, 1]
     det = a * d - b * c
     return np.stack([(d * r[:, 0] - b * r[:, 1]) / det, (a * r[:, 1] - c * r[:, 0]) / det], axis=1)
@@ -279,16 +289,16 @@ class CarriageStiffnessTable:
         self._tab = tab.reshape(n, n, 5)
         self._flat = tab                                                  # row = i*n + j
 
-    def __call__(self, F_lat: np.ndarray, F_norm: np.ndarray) -> np.ndarray:
+    def __call__(self, F_lat: FloatArray, F_norm: FloatArray) -> FloatArray:
         """Stiffness (m, 2, 2) [N/m] in (lateral, normal) for loads (m,), (m,) [N]."""
         k = self.entries(F_lat, F_norm)
         return np.stack([k[:, 0], k[:, 1], k[:, 1], k[:, 2]], axis=1).reshape(-1, 2, 2)
 
-    def entries(self, F_lat: np.ndarray, F_norm: np.ndarray) -> np.ndarray:
+    def entries(self, F_lat: FloatArray, F_norm: FloatArray) -> FloatArray:
         """(k_ll, k_ln, k_nn) per carriage (m, 3) [N/m]; bilinear in the loads."""
         return self.state(F_lat, F_norm)[:, 0:3]
 
-    def state(self, F_lat: np.ndarray, F_norm: np.ndarray) -> np.ndarray:
+    def state(self, F_lat: FloatArray, F_norm: FloatArray) -> FloatArray:
         """(k_ll, k_ln, k_nn [N/m], d_lat, d_norm [m]) per carriage (m, 5); bilinear in the loads."""
         n = self.n
         uv = (np.stack([np.asarray(F_lat, dtype=float), np.asarray(F_norm, dtype=float)]) + self.span) / self.df
@@ -298,10 +308,12 @@ class CarriageStiffnessTable:
         r = ij[0] * n + ij[1]
         c = self._flat[np.concatenate([r, r + 1, r + n, r + n + 1])].reshape(4, -1, 5)
         wu, wv = w[0][:, None], w[1][:, None]
-        return (1.0 - wu) * ((1.0 - wv) * c[0] + wv * c[1]) + wu * ((1.0 - wv) * c[2] + wv * c[3])
+        st: FloatArray = (1.0 - wu) * ((1.0 - wv) * c[0] + wv * c[1]) + wu * ((1.0 - wv) * c[2] + wv * c[3])
+        return st
 
 
-_TABLES: dict = {}
+# one table per guide type (frozen, hashable): the joints of a gantry share HG35 tables
+_TABLES: dict[GuideParams, CarriageStiffnessTable] = {}
 
 
 def carriage_table(g: GuideParams) -> CarriageStiffnessTable:

@@ -117,12 +117,12 @@ class GantryMachine:
     @staticmethod
     def parameter_classes() -> dict[str, type]:
         """The machine's sections of the parameter file and the class each is built as."""
-        from feed_axis_sim.models.gantry import GantryDrives, GantryParams
+        from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams
         return {"plant": GantryParams, "drives": GantryDrives, "setpoint": GantrySetpointParams,
                 "monitor": MonitorParams}
 
     def __init__(self, cfg: RunConfig) -> None:
-        from feed_axis_sim.models.gantry import GantryConfig
+        from feed_axis_sim.models.gantry_params import GantryConfig
         s = cfg.sections
         self.cfg = cfg
         g = GantryConfig.from_mapping({k: s[k] for k in ("plant", "drives") if k in s})
@@ -140,7 +140,7 @@ class GantryMachine:
     @property
     def plant_model(self):
         if self._plant is None:
-            from feed_axis_sim.models.gantry import GantryPlant
+            from feed_axis_sim.models.gantry_plant import GantryPlant
             self._plant = GantryPlant(self.plant_params, self.drives)
         return self._plant
 

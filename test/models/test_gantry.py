@@ -11,9 +11,10 @@ from scipy.integrate import solve_ivp
 
 from feed_axis_sim.control.cascade import CascadeController
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-from feed_axis_sim.models.gantry import (BodyParams, GantryConfig,
-                                         GantryParams, GantryPlant, GeometryParams, modes, phi_functions)
+from feed_axis_sim.analysis.gantry_modal import modal_damping, modes
 from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
+from feed_axis_sim.models.gantry_params import BodyParams, GantryConfig, GantryParams, GeometryParams
+from feed_axis_sim.models.gantry_plant import GantryPlant, phi_functions
 from feed_axis_sim.params import load_parameter_file
 
 CFG = Path(__file__).resolve().parents[2] / "config" / "gantry.yaml"
@@ -375,7 +376,6 @@ def test_gravity_sag_is_the_static_solution_at_the_configuration(S):
 def test_modal_damping_is_the_papers_light_damping(cfg):
     # Section 5.1/5.2: after acceleration and braking "a period of vibration ... will continue for some
     # seconds": the first modes' damping ratio 0.002-0.005 (decay to 5 % in 1.5-3.8 s at 50 Hz)
-    from feed_axis_sim.models.gantry import modal_damping
     for z in (0.0, 0.275, 0.55):
         f, zeta = modal_damping(cfg.plant, (0.0, 0.0, z))
         first = slice(0, 3)                         # the three lowest modes (45-62 Hz)

@@ -82,7 +82,7 @@ def test_catalogue_limits_hold_on_the_papers_motion(cfg, plant):
 
 def _structure_zeta_min(cfg) -> float:
     """Least modal damping ratio of the structure alone (axes held) at the design bin."""
-    from feed_axis_sim.models.gantry import modal_damping
+    from feed_axis_sim.analysis.gantry_modal import modal_damping
     return float(np.min(modal_damping(cfg.plant, (0.4, 0.0, 0.275))[1]))
 
 
