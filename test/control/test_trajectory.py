@@ -153,3 +153,43 @@ def test_move_refuses_targets_outside_the_travel():
         mux.move([0.9], 0.1, 0.0)
     with pytest.raises(TrajectoryError, match="finite"):
         mux.move([np.nan], 0.1, 0.0)
+
+
+def test_move_progress_is_zero_while_braking_then_the_fraction_of_the_path():
+    mux, _ = _mux()
+    mux.sample(0.5)                                   # moving in the cycle's first move
+    assert mux.move_progress(0.5) == 1.0              # no move running
+    v0 = mux.last[1][0]
+    assert v0 > 0
+    goal = mux.move([0.2], 0.3, 0.5)
+    mux.sample(0.5)                                   # the goal starts at this sample
+    assert goal.ramp_s == pytest.approx(v0 / LIM.a_max)
+    assert mux.move_progress(0.5 + 0.5 * goal.ramp_s) == 0.0
+    start, target = goal.linear.start[0], 0.2
+    ts = np.linspace(0.5 + goal.ramp_s, 0.5 + goal.duration, 50)
+    prog = [mux.move_progress(t) for t in ts]
+    x = [mux.sample(t)[0][0] for t in ts]
+    assert np.all(np.diff(prog) >= 0) and prog[0] == 0.0 and prog[-1] == 1.0
+    assert np.allclose(prog, (np.array(x) - start) / (target - start), atol=1e-12)
+    mux.end_move(0.5 + goal.duration)
+    assert mux.move_progress(0.5 + goal.duration + 0.1) == 1.0      # holding, no move
+
+
+@pytest.mark.parametrize("kind", ["trajectory", "command"])
+def test_an_input_received_while_stopped_waits_for_start(kind):
+    mux, _ = _mux()
+    mux.stop(0.0)
+    x_hold = mux.sample(1.0)[0][0]
+    if kind == "trajectory":
+        said = mux.trajectory(lambda t, cur: plan_trajectory(t, cur, [t + 0.5], np.array([[0.3]]), None, None), 1.0)
+    else:
+        said = mux.command([0.25], None, 1.0)
+    assert said == "waiting for START"
+    assert mux.sample(1.2)[0][0] == x_hold and mux.stopped              # nothing runs while stopped
+    assert mux.start(2.0) == f"started: the waiting {kind}"
+    assert mux.source == kind
+    if kind == "trajectory":                          # planned from the setpoint at START
+        assert mux.sample(2.0)[0][0] == pytest.approx(x_hold)
+        assert mux.sample(2.5)[0][0] == pytest.approx(0.3)
+    else:
+        assert mux.sample(2.0)[0][0] == 0.25
