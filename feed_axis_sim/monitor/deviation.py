@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
+from typing import Any, Iterable, Mapping
 
 from feed_axis_sim.params import build, spec
 
-__all__ = ["MonitorParams", "DeviationMonitor", "DeviationReading", "PLAUSIBLE_M"]
+__all__ = ["MonitorParams", "DeviationMonitor", "DeviationReading", "PLAUSIBLE_M", "Vec3"]
+
+#: a point or displacement in machine X, Y, Z [m]
+Vec3 = tuple[float, float, float]
 
 #: no feed axis travels a kilometre: a nominal beyond this is a wild setpoint, not a position
 #: (and its square would overflow the running RMS)
@@ -21,31 +24,48 @@ PLAUSIBLE_M = 1.0e3
 
 @dataclass(frozen=True, kw_only=True)
 class MonitorParams:
+    """The ``monitor.*`` section of a machine's parameter file."""
+
     tolerance: float = spec(50.0e-6, unit="m", positive=True, runtime=True,
                             doc="tolerance tunnel half-width per direction")
 
     @classmethod
-    def from_mapping(cls, mapping: dict) -> "MonitorParams":
-        return build(cls, mapping, "monitor.")
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> MonitorParams:
+        """The monitor parameters from the nested mapping under ``monitor.``, validated."""
+        out: MonitorParams = build(cls, mapping, "monitor.")
+        return out
 
 
 @dataclass(frozen=True)
 class DeviationReading:
     """One monitor update; its fields are those of the TcpDeviation message (less header, seq)."""
 
-    nominal: tuple[float, float, float]
-    actual: tuple[float, float, float]
-    deviation: tuple[float, float, float]
-    following_part: tuple[float, float, float]
-    structural_part: tuple[float, float, float]
-    peak: tuple[float, float, float]
-    rms: tuple[float, float, float]
-    tolerance: float
-    breach: bool
+    nominal: Vec3           # [m]
+    actual: Vec3            # [m]
+    deviation: Vec3         # actual - nominal [m]
+    following_part: Vec3    # [m]
+    structural_part: Vec3   # deviation - following part [m]
+    peak: Vec3              # max |deviation| since the reset, per direction [m]
+    rms: Vec3               # RMS of the deviation since the reset, per direction [m]
+    tolerance: float        # tunnel half-width per direction [m]
+    breach: bool            # |deviation| > tolerance in some direction
+
+
+def _vec3(a: Iterable[float]) -> Vec3:
+    x, y, z = (float(v) for v in a)
+    return (x, y, z)
+
+
+def _usable(a: Vec3) -> bool:
+    return all(math.isfinite(v) and abs(v) <= PLAUSIBLE_M for v in a)
 
 
 class DeviationMonitor:
-    """Running statistics of the TCP deviation in X, Y, Z."""
+    """Running statistics of the TCP deviation in X, Y, Z.
+
+    Peak and RMS run over every update since :meth:`reset`, held updates included (they
+    repeat the last usable deviation); ``held`` counts the updates whose inputs were not usable.
+    """
 
     def __init__(self, params: MonitorParams) -> None:
         self.params = params
@@ -55,36 +75,36 @@ class DeviationMonitor:
         self._peak = [0.0, 0.0, 0.0]
         self._sumsq = [0.0, 0.0, 0.0]
         self._n = 0
-        self._last: tuple | None = None
+        self._last: tuple[Vec3, Vec3, Vec3] | None = None
         self.held = 0           # updates whose inputs were not usable
 
-    def update(self, nominal, actual, following_part) -> DeviationReading:
-        """All arguments are 3-sequences [m]; structural part = deviation - following part.
+    def update(self, nominal: Iterable[float], actual: Iterable[float],
+               following_part: Iterable[float]) -> DeviationReading:
+        """One update from the nominal and actual TCP and the following part, each (3,) [m].
 
-        An input that is not finite or beyond ``PLAUSIBLE_M`` (a wild setpoint or state)
-        holds the last usable inputs (none yet: zero deviation at the actual position, or
-        the origin), as the setpoint guard holds the axis: peak and RMS are never poisoned."""
-        inputs = tuple(tuple(float(v) for v in a) for a in (nominal, actual, following_part))
-        if all(math.isfinite(v) and abs(v) <= PLAUSIBLE_M for a in inputs for v in a):
+        The structural part is deviation - following part. An input that is not finite or
+        beyond ``PLAUSIBLE_M`` (a wild setpoint or state) holds the last usable inputs (none
+        yet: zero deviation at the actual position, or the origin), as the setpoint guard
+        holds the axis: peak and RMS are never poisoned."""
+        inputs = (_vec3(nominal), _vec3(actual), _vec3(following_part))
+        if all(_usable(a) for a in inputs):
             self._last = inputs
         else:
             self.held += 1
             if self._last is None:
-                act = inputs[1] if all(math.isfinite(v) and abs(v) <= PLAUSIBLE_M for v in inputs[1]) \
-                    else (0.0, 0.0, 0.0)
+                act = inputs[1] if _usable(inputs[1]) else (0.0, 0.0, 0.0)
                 self._last = (act, act, (0.0, 0.0, 0.0))
             inputs = self._last
-        nominal, actual, following_part = inputs
-        dev = tuple(float(a) - float(n) for a, n in zip(actual, nominal))
-        fol = tuple(float(f) for f in following_part)
-        struct = tuple(d - f for d, f in zip(dev, fol))
+        nom, act, fol = inputs
+        dev = (act[0] - nom[0], act[1] - nom[1], act[2] - nom[2])
+        struct = (dev[0] - fol[0], dev[1] - fol[1], dev[2] - fol[2])
         self._n += 1
         for i in range(3):
             self._peak[i] = max(self._peak[i], abs(dev[i]))
             self._sumsq[i] += dev[i] * dev[i]
         tol = self.params.tolerance
+        n = self._n
         return DeviationReading(
-            nominal=tuple(float(v) for v in nominal), actual=tuple(float(v) for v in actual),
-            deviation=dev, following_part=fol, structural_part=struct,
-            peak=tuple(self._peak), rms=tuple(math.sqrt(s / self._n) for s in self._sumsq),
+            nominal=nom, actual=act, deviation=dev, following_part=fol, structural_part=struct,
+            peak=_vec3(self._peak), rms=_vec3(math.sqrt(s / n) for s in self._sumsq),
             tolerance=tol, breach=any(abs(d) > tol for d in dev))
