@@ -6,15 +6,12 @@ ROS 2 node; the node validates and answers with a reason when it refuses.
 from __future__ import annotations
 
 import difflib
-import os
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator
 
 from feed_axis_sim.params import ParameterError, parse_value
 
 __all__ = ["set_parameter", "get_parameter"]
-
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
 @contextmanager

@@ -9,21 +9,23 @@ watchdog timer goes to the safe state when the states stop.
 """
 from __future__ import annotations
 
-import dataclasses
+from typing import Any
 
 from feed_axis_msgs.msg import DriveCommand, PlantState
 from rclpy.duration import Duration
 
-from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.run import run_node
+from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
+from feed_axis_sim.sim.runtime.alarm import DriveAlarm
+from feed_axis_sim.sim.runtime.safe_command import safe_command
 from feed_axis_sim.sim.runtime.stale import StaleInputs
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
-from feed_axis_sim.sim.stages import stamp_ns
-from feed_axis_sim.sim.records import StateSample, StatusSample
+from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
 
 WATCHDOG_S = 0.01       # [s] realtime: how often silent inputs are looked for (a tenth of STALE_S)
 
@@ -37,9 +39,8 @@ class AxisController(SuiteNode):
         self.pub_cmd = self.create_publisher(DriveCommand, "command", qos)
         subs = [self.create_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
                 self.create_subscription(PlantState, "state", self.on_state, qos)]
-        self.state_arrival = self.loop_time()
-        self.last_cmd = None
-        self.stale = StaleInputs(("state", "setpoint"))
+        self.last_cmd: CommandSample | None = None
+        self.stale = StaleInputs(("setpoint", "state"), self.loop_time_ns)
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.command, handle_in_realtime=False,
                                  setpoint_period=1.0 / self.rates.setpoint_hz, clock=self.loop_time)
         # what the stage can use (malformed samples are dropped here); in lockstep every state
@@ -54,15 +55,13 @@ class AxisController(SuiteNode):
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.set_gains)
         if hasattr(self.stage, "set_limits"):   # contour monitoring: its limits too
             self.enable_runtime_parameters("limits", LimitsParams, self.stage.set_limits)
-        self.alarm = ""
-        self.in_alarm = False
-        self.saturated_ticks = self.alarm_ticks = 0     # commands saturated, in alarm (the summary's)
+        self.alarm = DriveAlarm()       # commands saturated and in alarm, the latched alarm
         self.announce_ready_when([(self.pub_cmd, "command")], subs)
         self.watch_lockstep_progress("state from plant_integrator")
         if self.mode == "realtime":
             self.create_timer(WATCHDOG_S, self.on_watchdog)
 
-    def on_setpoint(self, msg) -> None:
+    def on_setpoint(self, msg: Any) -> None:
         sp = msg_to_record(msg, self.setpoint_record)
         reason = self.check.setpoint(sp) or self.in_sequence(self.seq_setpoint, sp.seq, 1.0 / self.rates.setpoint_hz)
         if reason:
@@ -73,42 +72,34 @@ class AxisController(SuiteNode):
 
     def on_state(self, msg: PlantState) -> None:
         st = msg_to_record(msg, StateSample)
-        now = self.loop_time()
         reason = self.check.state(st) or self.in_sequence(self.seq_state, st.seq, self.rates.control_period)
         if reason:
             self.reject("state", reason)
             return
-        self.state_arrival = now
         self.progressed()
         self.fresh("state")
         self.join.add_state(st)
         if self.mode == "realtime":
-            self.respond(st, now)
+            self.respond(st)
 
-    def command(self, sp, st: StateSample) -> None:
+    def command(self, sp: Any, st: StateSample) -> None:
         cmd = self.stage.update(sp, st)
-        self.count(cmd)
+        self.alarm.count(cmd)
         self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
 
-    def count(self, cmd) -> None:
-        self.saturated_ticks += cmd.saturated
-        self.alarm_ticks += cmd.drive_state > 0
-
-    def respond(self, st: StateSample, now: float) -> None:
+    def respond(self, st: StateSample) -> None:
         """Realtime: command k for state k, from setpoint k (the generator runs a sample ahead).
         A missed setpoint is bridged by continuing the last one's motion; a stale setpoint
         stream (the generator went silent) stops there and holds (SetpointJoin.setpoint_for)."""
         self.loop.tick()
         if self.join.latest_setpoint is None:
             return
-        self.last_cmd = self.stage.update(self.join.setpoint_for(st), st)
-        self.count(self.last_cmd)
-        self.publish_stream(self.pub_cmd, "command", record_to_msg(self.last_cmd, DriveCommand))
-        if (self.last_cmd.drive_state > 0) != self.in_alarm:
-            # a drive-state change on run_status, for the cell (MoveAxes, RESET)
-            self.in_alarm = not self.in_alarm
-            self.publish_status(StatusSample.RUNNING, f"drive alarm: {self.stage.report().get('alarm', '')}" if self.in_alarm
-                                else "drive following: alarm acknowledged")
+        self.last_cmd = cmd = self.stage.update(self.join.setpoint_for(st), st)
+        self.alarm.count(cmd)
+        self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
+        edge = self.alarm.edge(cmd, str(self.stage.report().get("alarm", "")))
+        if edge:        # a drive-state change on run_status, for the cell (MoveAxes, RESET)
+            self.publish_status(StatusSample.RUNNING, edge)
 
     def on_watchdog(self) -> None:
         """Realtime: each silent input reported on its own (a dead generator must be named
@@ -117,67 +108,52 @@ class AxisController(SuiteNode):
         sp, st = self.join.latest_setpoint, self.join.latest_state
         if sp is None or st is None or self.finished:
             return
-        now = self.loop_time()
-        if self.stale.went_stale("setpoint", now - self.join.setpoint_arrival):
-            self.report_stale("setpoint", "setpoint_generator", now - self.join.setpoint_arrival, sp.seq)
-        if self.stale.went_stale("state", now - self.state_arrival):
-            self.report_stale("state", "plant_integrator", now - self.state_arrival, st.seq)
-        if self.stale.stale["state"]:
-            if self.last_cmd is not None:
-                self.publish_stream(self.pub_cmd, "command", record_to_msg(self.safe_command(st, now), DriveCommand))
-
-    def safe_command(self, st: StateSample, now: float):
-        """Zero volts (zero speed to a drive that closes the velocity loop) as the command of
-        the tick after the last state: in order after the last command (the plant's sequence
-        check takes it, repeated, and every command once the states return), and after it in
-        the bag's time order."""
-        k = st.seq + 1
-        return dataclasses.replace(self.last_cmd, stamp_ns=stamp_ns(k, self.rates.control_hz), seq=k,
-                                   voltage=tuple(0.0 for _ in self.last_cmd.voltage),
-                                   velocity=tuple(0.0 for _ in self.last_cmd.velocity))
+        last = {"setpoint": (sp.seq, "setpoint_generator"), "state": (st.seq, "plant_integrator")}
+        for what, age in self.stale.went_stale():
+            seq, producer = last[what]
+            self.report_stale(what, producer, age, seq)
+        if self.stale.stale["state"] and self.last_cmd is not None:
+            cmd = safe_command(self.last_cmd, st.seq, self.rates.control_hz)
+            self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
 
     def report_stale(self, what: str, producer: str, age: float, seq: int) -> None:
         """At once, on run_status, /diagnostics and the log."""
         text = f"{what} stale for {age * 1e3:.0f} ms (last seq {seq}): {producer} silent, safe state"
-        self.faults.append(text)
-        del self.faults[:-10]
+        self.notices.fault(text)
         self.get_logger().error(text)
         self.publish_status(StatusSample.RUNNING, text)
 
     def fresh(self, what: str) -> None:
-        if self.stale.resumed(what):
+        if self.stale.arrived(what):
             self.publish_status(StatusSample.RUNNING, f"{what} resumed")
 
-    def on_status(self, msg) -> None:
+    def on_status(self, msg: Any) -> None:
         # the generator's run_control RESET (realtime): a drive alarm is acknowledged once the
         # axis stands at the setpoint the generator took over
         if msg.node == "setpoint_generator" and msg.message.startswith("reset") and hasattr(self.stage, "request_reset"):
             self.stage.request_reset()
 
-    def diagnostic_values(self) -> dict:
+    def diagnostic_values(self) -> dict[str, Any]:
         vals = super().diagnostic_values()
         if hasattr(self.stage, "ctrl"):
             g = self.stage.ctrl.gains
             vals.update(kv_per_min=g.kv_per_min, k_FF=g.k_FF, k_p=g.k_p, k_i=g.k_i)
         report = self.stage.report()
         vals.update(report)
-        alarm = report.get("alarm", "")
-        if alarm != self.alarm:
-            if self.alarm in self.faults:       # acknowledged by a reset: no longer a fault
-                self.faults.remove(self.alarm)
-                self.get_logger().info(f"alarm reset: {self.alarm}")
-            if alarm:
-                self.faults.append(alarm)
-                self.get_logger().error(alarm)
-            self.alarm = alarm
+        change = self.alarm.latch(str(report.get("alarm", "")))
+        if change.cleared and self.notices.clear_fault(change.cleared):     # acknowledged by a reset
+            self.get_logger().info(f"alarm reset: {change.cleared}")
+        if change.raised:
+            self.notices.fault(change.raised)
+            self.get_logger().error(change.raised)
         for event, n in report.items():
             if event.startswith("setpoint"):
                 self.warn_once(event, f"{event} ({n} times)")
         return vals
 
-    def node_report(self) -> dict:
+    def node_report(self) -> dict[str, Any]:
         out = super().node_report()
-        out["metrics"] = {"saturated_ticks": self.saturated_ticks, "alarm_ticks": self.alarm_ticks}
+        out["metrics"] = {"saturated_ticks": self.alarm.saturated_ticks, "alarm_ticks": self.alarm.alarm_ticks}
         return out
 
     def work_complete(self) -> bool:
@@ -190,7 +166,7 @@ class AxisController(SuiteNode):
         self.finish(0)
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     return run_node(AxisController, args)
 
 

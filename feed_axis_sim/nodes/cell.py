@@ -26,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from feed_axis_sim.control.trajectory import MoveLimits, SetpointMux, TrajectoryError, plan_trajectory
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
+from feed_axis_sim.sim.runtime.alarm import drive_state_of
 
 #: the streams the cell watches: best effort, latest values
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -210,10 +211,7 @@ class CellInterfaces:
     def on_controller_status(self, message: str) -> None:
         """The controller's run_status on a drive-state change (realtime): an alarm, or its
         acknowledgement after RESET."""
-        if message.startswith("drive alarm"):
-            self.drive_state = 1
-        elif message.startswith("drive following"):
-            self.drive_state = 0
+        self.drive_state = drive_state_of(message, self.drive_state)
 
     # --- inputs --------------------------------------------------------------------------------
     def refuse(self, what: str, why: str, once: bool = False) -> None:

@@ -134,7 +134,7 @@ def _as_declared(declared: Parameter.Type, value: Any) -> Any:
 
 
 class SuiteParameters:
-    """Mixin of :class:`feed_axis_sim.nodes.common.SuiteNode` (an rclpy Node): the machine's
+    """Mixin of :class:`feed_axis_sim.nodes.suite_node.SuiteNode` (an rclpy Node): the machine's
     parameters from the node's overrides, declared with their descriptors, and the
     runtime-change rules."""
 

@@ -28,11 +28,14 @@ from feed_axis_sim import exit_codes
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
-from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.run import run_node
+from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
+from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
+from feed_axis_sim.sim.timebase import seconds, split_ns
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StatusSample
 
@@ -68,9 +71,8 @@ class PlantIntegrator(SuiteNode):
         # lockstep: the commands come in order, each once; realtime: increasing, resync when silent
         self.seq_cmd = None if lockstep else SequenceCheck(resync_s=STALE_S, repeat=True)
         self.next_cmd = 0           # lockstep: the seq of the next command
-        self.late_commands = 0      # realtime: arrived after their slot (dropped)
         self.loop = LoopTimer(self.rates.control_period, self.loop_time)
-        self.caught_up = 0          # realtime: periods integrated late, in a catch-up
+        self.pace = PeriodsDue(self.rates.control_hz, self.n_ticks, self.loop_time_ns)
         self.wall_start = 0.0
         self.started_at = 0.0
         self.started = False
@@ -136,7 +138,7 @@ class PlantIntegrator(SuiteNode):
         self.started = True
         self.mark_run_start()
         self.wall_start = time.perf_counter()
-        self.t_start = self.loop_time()
+        self.t_start = float(seconds(self.pace.start()))
         self.run_origin = self.t_start
         self.started_at = time.time()
         self.publish_status(StatusSample.RUNNING)      # realtime: with t_start, the suite's tick 0
@@ -153,7 +155,7 @@ class PlantIntegrator(SuiteNode):
             self.publish_joint_states(st)
         if self.k % self.d_clock == 0 and not self.use_sim_time:     # else the external /clock
             clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = divmod(st.stamp_ns, 1_000_000_000)
+            clock.clock.sec, clock.clock.nanosec = split_ns(st.stamp_ns)
             self.pub_clock.publish(clock)
         now = time.perf_counter()
         if self.status_file and now - self._last_progress > 0.2:
@@ -166,7 +168,7 @@ class PlantIntegrator(SuiteNode):
         js = JointState(name=self.joint_names, position=array.array("d", st.axis_position.tobytes()),
                         velocity=array.array("d", st.axis_velocity.tobytes()),
                         effort=array.array("d", st.motor_torque.tobytes()))
-        js.header.stamp.sec, js.header.stamp.nanosec = divmod(st.stamp_ns, 1_000_000_000)
+        js.header.stamp.sec, js.header.stamp.nanosec = split_ns(st.stamp_ns)
         js.header.frame_id = self.cfg.ros.frame_id
         self.pub_joints.publish(js)
 
@@ -174,12 +176,9 @@ class PlantIntegrator(SuiteNode):
         """Integrate period k with its slot's command (realtime: reports a watchdog trip)."""
         cmd, event = self.slots.take(self.k)
         if event.kind == "fault":
-            period_ms = 1e3 * self.rates.control_period
-            text = (f"no command for {event.misses_in_a_row * period_ms:.0f} ms ({event.misses_in_a_row} "
-                    f"slots missed in a row, last seq {event.last_seq}): axis_controller stale, "
-                    + ("speed setpoint set to zero" if self.stage.drive else "armature voltage set to zero"))
+            text = event.describe(self.rates.control_period, speed=self.stage.drive is not None)
             self.get_logger().error(text)
-            self.faults.append(text)
+            self.notices.fault(text)
             # RUNNING, not FAULT: the run goes on in the safe state, and recovers when commands return
             self.publish_status(StatusSample.RUNNING, text)
         elif event.kind == "resumed":
@@ -188,6 +187,7 @@ class PlantIntegrator(SuiteNode):
             self.x = self.stage.advance(self.x, cmd)
         except DivergenceError as err:
             self.get_logger().error(str(err))
+            self.notices.fault(str(err))
             self.publish_status(StatusSample.FAULT, str(err))
             self.done(exit_codes.DIVERGED)
             return False
@@ -202,8 +202,7 @@ class PlantIntegrator(SuiteNode):
             self.reject("command", reason)
             return
         if self.mode == "realtime":
-            if not self.slots.put(cmd):
-                self.late_commands += 1         # its slot has passed: never applied late
+            self.slots.put(cmd)         # after its slot: dropped and counted, never applied late
             return
         if self.finished:
             return
@@ -229,17 +228,16 @@ class PlantIntegrator(SuiteNode):
 
     def on_tick(self) -> None:
         """Realtime: simulated time follows the wall clock. A late timer does not stretch
-        time: the plant catches up the periods that are due (each with the latest command)
-        and counts them as overruns."""
+        time: the plant catches up the periods that are due (each with its slot's command)
+        and counts them (:class:`~feed_axis_sim.sim.runtime.pacing.PeriodsDue`)."""
         self.loop.tick()
-        now = self.loop_time()
-        due = min(self.n_ticks, int((now - self.t_start) / self.rates.control_period))
+        due = self.pace.due()
         steps = 0
         while self.k < due:
             if not self.advance():
                 return
             steps += 1
-        self.caught_up += max(0, steps - 1)
+        self.pace.integrated(steps)
         if self.k < self.n_ticks:
             if steps:
                 self.publish_state()
@@ -251,13 +249,13 @@ class PlantIntegrator(SuiteNode):
         """The loop's periods, the periods caught up late, and the command slots: hit, missed
         (the last command held), the longest run of misses, watchdog trips, commands that
         arrived after their slot."""
-        return {**self.loop.stats(), "caught_up_periods": self.caught_up, **self.slots.report(),
-                "command_delay_ticks": self.slots.delay, "late_commands": self.late_commands}
+        return {**self.loop.stats(), "caught_up_periods": self.pace.caught_up, **self.slots.report(),
+                "command_delay_ticks": self.slots.delay, "late_commands": self.slots.late}
 
     def diagnostic_values(self) -> dict:
         vals = super().diagnostic_values()
         if self.mode == "realtime":
-            vals.update(caught_up_periods=self.caught_up, late_commands=self.late_commands,
+            vals.update(caught_up_periods=self.pace.caught_up, late_commands=self.slots.late,
                         **self.slots.report())
         return vals
 

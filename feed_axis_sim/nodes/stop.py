@@ -1,7 +1,7 @@
 """The stop request of a node process: SIGINT or SIGTERM, noted, never raised.
 
 Installed by the executables' entry points (:mod:`feed_axis_sim.nodes.entry`) before the
-node's imports, and by :func:`feed_axis_sim.nodes.common.run_nodes`: a Ctrl-C of
+node's imports, and by :func:`feed_axis_sim.nodes.run.run_nodes`: a Ctrl-C of
 ``ros2 launch`` ends a node with 0 whether it arrives during start-up or in the run, and the
 recorder closes its bag. The default handler would raise KeyboardInterrupt inside an import
 (rclpy, numpy and scipy take a second or more on a loaded machine): exit -2.

@@ -24,7 +24,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from feed_axis_sim.graph import CONTAINER, NODE_CLASSES, nodes_of_run
-from feed_axis_sim.nodes.common import run_nodes
+from feed_axis_sim.nodes.run import run_nodes
 
 
 class SuiteContainer(Node):

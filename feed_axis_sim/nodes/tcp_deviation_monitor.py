@@ -8,7 +8,8 @@ from __future__ import annotations
 from feed_axis_msgs.msg import PlantState, TcpDeviation
 from rclpy.duration import Duration
 
-from feed_axis_sim.nodes.common import SuiteNode, run_node
+from feed_axis_sim.nodes.run import run_node
+from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin

@@ -1,0 +1,336 @@
+"""SuiteNode: the base of the suite's nodes (parameters, status, diagnostics, the start-up
+handshake, the end of a run).
+
+Nodes are thin: they build their stage from the machine with the same parameter file as the
+batch path, convert messages to records at the edge and back, and leave every number to the
+core; what a node decides about time, order and silence is in :mod:`feed_axis_sim.sim.runtime`.
+"""
+from __future__ import annotations
+
+import gc
+import json
+import time
+from typing import Any
+
+import feed_axis_msgs.msg as fam
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.task import Future
+
+from feed_axis_sim import exit_codes
+from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
+from feed_axis_sim.nodes.conversion import record_to_msg
+from feed_axis_sim.nodes.parameters import SuiteParameters
+from feed_axis_sim.nodes.qos import status_qos
+from feed_axis_sim.nodes.scheduling import REALTIME_CRITICAL, scheduling, set_realtime_priority
+from feed_axis_sim.params import RunConfig, parse_run_config, unflatten
+from feed_axis_sim.sim.inputs import SequenceCheck
+from feed_axis_sim.sim.machines import Machine, build_machine
+from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.sim.runtime.notices import Notices
+from feed_axis_sim.sim.runtime.policy import newest_seq
+from feed_axis_sim.sim.runtime.run_end import RunEnd
+from feed_axis_sim.sim.runtime.status import StatusSource
+from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
+from feed_axis_sim.sim.timebase import seconds
+
+__all__ = ["SuiteNode"]
+
+
+class SuiteNode(SuiteParameters, Node):
+    """Base of the suite's nodes: loads and validates the machine's parameters on start-up."""
+
+    def __init__(self, name: str) -> None:
+        # the overrides arrive declared; read_parameters declares them again with descriptors
+        super().__init__(name, automatically_declare_parameters_from_overrides=True)
+        flat, self.suite = self.read_parameters()
+        self.status_file = str(self.suite["status_file"])
+        self.cfg: RunConfig = parse_run_config(unflatten(flat), "ros parameters")
+        self.machine: Machine = build_machine(self.cfg)
+        self.mode = self.cfg.clock_mode
+        self.rates = self.cfg.rates
+        self.n_ticks = int(round(self.machine.duration * self.rates.control_hz))
+        # realtime on an external /clock (a cell simulator, a bag played with --clock): the
+        # loops pace on ROS time; the node's timers follow it by themselves
+        self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.notices = Notices()
+        self.status_source = StatusSource(name, self.cfg.machine, self.mode)
+        self.run_end = RunEnd()
+        if self.mode == "realtime" and name in REALTIME_CRITICAL and self.cfg.ros.realtime_priority:
+            refused = set_realtime_priority(self.cfg.ros.realtime_priority)
+            if refused:
+                self.warn_once("priority", f"ros.realtime_priority {self.cfg.ros.realtime_priority}: "
+                               f"SCHED_FIFO refused ({refused}); running at normal priority")
+        msgtype, self.setpoint_record = self.machine.setpoint_type
+        self.setpoint_msg = getattr(fam, msgtype.rsplit("/", 1)[-1])
+        self.finished = False
+        self.exit_code = 0
+        self.finished_future: Future = Future()  # done when the node finishes (run_nodes spins until then)
+        self.published: dict[str, int] = {}  # stream -> samples published
+        self.pub_status = self.create_publisher(fam.RunStatus, "run_status", status_qos())
+        # /diagnostics (absolute, as diagnostic aggregators expect), 1 Hz, from every node
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self.publish_diagnostics)
+
+    @property
+    def faults(self) -> list[str]:
+        """The faults on /diagnostics (the last few)."""
+        return self.notices.faults
+
+    @property
+    def warnings(self) -> list[str]:
+        """The warnings on /diagnostics (the last few)."""
+        return self.notices.warnings
+
+    @property
+    def rejections(self) -> dict[str, int]:
+        """Incoming samples dropped at the edge, per topic and kind."""
+        return self.notices.rejections
+
+    def loop_time_ns(self) -> int:
+        """[ns] The clock of the realtime loops: the wall clock (monotonic), or ROS time from
+        the external /clock with use_sim_time."""
+        if self.use_sim_time:
+            return int(self.get_clock().now().nanoseconds)
+        return time.perf_counter_ns()
+
+    def loop_time(self) -> float:
+        """[s] :meth:`loop_time_ns` in seconds."""
+        return float(seconds(self.loop_time_ns()))
+
+    def clock_running(self) -> bool:
+        """With use_sim_time, ROS time is 0 until the first /clock arrives: do not start before."""
+        return not self.use_sim_time or self.get_clock().now().nanoseconds > 0
+
+    def diagnostic_values(self) -> dict[str, Any]:
+        """Key values this node reports on /diagnostics (override to add): what it dropped at
+        its edge, and in realtime the period statistics of its loop, for the whole run and
+        for the second since the last report (window_*)."""
+        vals: dict[str, Any] = {"mode": self.mode, "machine": self.cfg.machine, **self.rejections}
+        loop = getattr(self, "loop", None)
+        if self.mode == "realtime" and loop is not None:
+            vals.update({k: f"{v:.6g}" for k, v in loop.stats().items()})
+            vals.update({f"window_{k}": f"{v:.6g}" for k, v in loop.window_stats().items()})
+        return vals
+
+    def publish_diagnostics(self) -> None:
+        st = DiagnosticStatus()
+        st.name = f"{self.get_namespace().rstrip('/')}/{self.get_name()}"
+        st.hardware_id = self.cfg.machine
+        if self.faults:
+            st.level, st.message = DiagnosticStatus.ERROR, "; ".join(self.faults[-3:])
+        elif self.warnings:
+            st.level, st.message = DiagnosticStatus.WARN, "; ".join(self.warnings[-3:])
+        else:
+            st.level, st.message = DiagnosticStatus.OK, "running"
+        st.values = [KeyValue(key=str(k), value=str(v)) for k, v in self.diagnostic_values().items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(arr)
+
+    def warn_once(self, key: str | None, text: str) -> None:
+        """A warning on the log and on /diagnostics, logged once per key (every time for
+        key None); /diagnostics keeps the last ten."""
+        if self.notices.warn(key, text):
+            self.get_logger().warning(text)
+
+    def publish_stream(self, pub: Any, topic: str, msg: Any) -> None:
+        """Publish a sample of one of the suite's streams, counted (the summary sets the
+        recorder's counts against these)."""
+        pub.publish(msg)
+        self.published[topic] = self.published.get(topic, 0) + 1
+
+    def reject(self, topic: str, reason: str) -> None:
+        """An incoming sample dropped at the edge (:mod:`feed_axis_sim.sim.inputs`): counted
+        per topic and kind, warned (logged once per kind) and on /diagnostics."""
+        key, text = self.notices.reject(topic, reason)
+        self.warn_once(key, text)
+
+    def recorder_present(self) -> bool:
+        """Is a recorder node in this machine's namespace (discovered on the graph)?"""
+        return (RECORDER, self.get_namespace()) in self.get_node_names_and_namespaces()
+
+    def expected_subscribers(self, topic: str) -> int:
+        """Subscribers a writer of ``topic`` waits for: the graph's consumers, and the recorder
+        when one is on the graph and records the topic."""
+        recorded = topic in self.cfg.recording.topics and (self.suite["record"] or self.recorder_present())
+        return len(CONSUMERS.get(topic, ())) + recorded
+
+    def announce_ready_when(self, pubs: list[tuple[Any, str]], subs: list[Any]) -> None:
+        """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
+        sees the subscribers the graph gives it and, in lockstep, every subscription sees a
+        publisher. Both sides must have matched: a reader drops samples of a writer it has
+        not discovered yet. Waiting longer than ``startup_timeout`` stops the node (exit 1),
+        naming what it waits for."""
+        self._ready_spec = (pubs, subs if self.mode == "lockstep" else [])
+        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
+        self._ready_timer = self.create_timer(0.005, self._check_ready)
+
+    def unmatched(self) -> list[str]:
+        """What the start-up handshake still waits for."""
+        pubs, subs = self._ready_spec
+        out = [f"{n - p.get_subscription_count()} more subscriber(s) of '{topic}' "
+               f"({', '.join(CONSUMERS.get(topic, ())) or 'the recorder'})"
+               for p, topic in pubs if p.get_subscription_count() < (n := self.expected_subscribers(topic))]
+        return out + [f"a publisher of '{s.topic_name}' ({PRODUCERS.get(s.topic_name.rsplit('/', 1)[-1], '?')})"
+                      for s in subs if s.get_publisher_count() < 1]
+
+    def _check_ready(self) -> None:
+        missing = self.unmatched()
+        if missing:
+            if self._startup.expired():
+                self.give_up(f"the run did not start within {self._startup.timeout:g} s: not matched: "
+                             + "; ".join(missing))
+            return
+        self._ready_timer.cancel()
+        # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to
+        # the permanent generation: a full collection in a loop no longer traverses it.
+        gc.freeze()
+        # Also warms rclpy's logging: its first call looks the caller up with
+        # inspect.getmodule over every loaded module (~0.1 s with scipy and numba loaded),
+        # which must not happen inside a realtime loop.
+        self.get_logger().info(f"ready: {self.cfg.machine}, {self.mode}")
+        self.publish_status(StatusSample.STARTING, "ready")
+        self.on_ready()
+
+    def on_ready(self) -> None:
+        """Called once this node's own topics are matched. The run starts with the plant's
+        RUNNING: a node that does not hear it within the start-up timeout stops."""
+        self._startup.feed()
+        self._start_timer = self.create_timer(1.0, self._check_started)
+
+    def _check_started(self) -> None:
+        if self._cpu0 is not None:
+            self._start_timer.cancel()
+        elif self._startup.expired():
+            self._start_timer.cancel()
+            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: "
+                         "no RUNNING from plant_integrator")
+
+    def give_up(self, text: str) -> None:
+        """A bounded wait ran out: say what for, stop with exit code 1."""
+        self.get_logger().error(text)
+        self.notices.fault(text)
+        self.publish_status(StatusSample.FAULT, text)
+        self.finish(exit_codes.FAILED)
+
+    def watch_lockstep_progress(self, what: str) -> None:
+        """Lockstep: once the run has started, stop (exit 1) when ``what`` (the input this
+        node waits for, with its producer) has not come for LOCKSTEP_STALL_S; call
+        :meth:`progressed` on every input that moves the run on."""
+        if self.mode != "lockstep":
+            return
+        self._progress = ProgressWatchdog(LOCKSTEP_STALL_S)
+        self._progress_what = what
+        self.create_timer(1.0, self._check_progress)
+
+    _progress: ProgressWatchdog | None = None
+
+    def progressed(self) -> None:
+        if self._progress is not None:
+            self._progress.feed()
+
+    def _check_progress(self) -> None:
+        if self.finished or self._cpu0 is None or self.run_end.announced or self._progress is None:
+            if self._cpu0 is None and self._progress is not None:
+                self._progress.feed()       # not started yet: the start-up timeout watches
+            return
+        if self._progress.expired():
+            self.give_up(f"lockstep stalled: no {self._progress_what} for {self._progress.silent_for():.0f} s")
+
+    def publish_status(self, state: int, message: str = "") -> None:
+        self.pub_status.publish(record_to_msg(self.status(state, message=message), fam.RunStatus))
+
+    def status(self, state: int, sim_time: float = 0.0, wall: float = 0.0, cycles: int = 0,
+               message: str = "", origin: float = 0.0) -> StatusSample:
+        return self.status_source.sample(state, sim_time, wall, cycles, message, origin)
+
+    def follow_run_status(self) -> None:
+        """Finish when the plant integrator reports DONE or FAULT (lockstep and realtime)."""
+        self._sub_status = self.create_subscription(fam.RunStatus, "run_status", self._on_status,
+                                                    status_qos())
+
+    #: realtime: the plant's tick 0 on the loop clock, once known
+    run_origin: float | None = None
+
+    def in_sequence(self, check: SequenceCheck | None, seq: int, period: float) -> str:
+        """"" when ``check`` (None: none) takes ``seq`` of a stream of ``period`` [s] now, else
+        why not. Realtime: not beyond the largest seq the stream can have reached (its sample
+        k is of k periods after the plant's tick 0), FUTURE_S ahead, once that origin is known."""
+        if check is None:
+            return ""
+        now = self.loop_time()
+        newest = (None if self.mode != "realtime" or self.run_origin is None
+                  else newest_seq(now, self.run_origin, period))
+        return check.accept(seq, now, newest)
+
+    def _on_status(self, msg: Any) -> None:
+        if msg.node == "plant_integrator" and msg.state == StatusSample.RUNNING:
+            if msg.origin_s > 0.0 and self.run_origin is None:
+                self.run_origin = msg.origin_s
+            self.mark_run_start()
+        self.on_status(msg)
+        if msg.node == "plant_integrator" and msg.state in (StatusSample.DONE, StatusSample.FAULT):
+            if self.run_end.done():
+                self._end_timer = self.create_timer(0.01, self._check_end)
+
+    @property
+    def _run_end(self) -> float | None:
+        """[s] The plant's DONE on the monotonic clock (None before): the recorder's wait for
+        its last messages counts from it."""
+        return None if self.run_end.done_ns is None else float(seconds(self.run_end.done_ns))
+
+    def on_status(self, msg: Any) -> None:
+        """Every run_status message, before the end-of-run handling."""
+
+    def work_complete(self) -> bool:
+        """Lockstep: has this node handled every tick of the run? (DONE can overtake the
+        last stream message: topics are not ordered against each other.)"""
+        return True
+
+    def _check_end(self) -> None:
+        if self.finished:
+            return
+        if self.run_end.over(self.mode == "realtime", self.work_complete()):
+            self.on_run_end()
+
+    def on_run_end(self) -> None:
+        """The run is over: flush what we published and finish."""
+        self.finish(0)
+
+    _cpu0: float | None = None
+    _wall0: float | None = None
+
+    def mark_run_start(self) -> None:
+        if self._cpu0 is None:
+            self._cpu0, self._wall0 = time.process_time(), time.perf_counter()
+
+    def node_report(self) -> dict[str, Any]:
+        """What this node measured, for the launcher's summary (override to add): CPU time
+        during the run (start-up excluded) and its share of the run's wall time."""
+        out: dict[str, Any] = {"cpu_s": time.process_time(), "exit_code": self.exit_code,
+                               "published": dict(self.published)}
+        if self._cpu0 is not None and self._wall0 is not None:
+            run_cpu, run_wall = time.process_time() - self._cpu0, time.perf_counter() - self._wall0
+            out.update(cpu_run_s=run_cpu, cpu_share=run_cpu / run_wall if run_wall > 0 else 0.0)
+        loop = getattr(self, "loop", None)
+        if loop is not None and loop.cycles:
+            out["loop"] = loop.stats()
+        out["scheduling"] = scheduling()
+        return out
+
+    def close_outputs(self) -> None:
+        """Close what the node wrote (the recorder: its bag); :func:`run_node` calls it before
+        the DDS teardown, which may hang."""
+
+    def finish(self, code: int = 0) -> None:
+        self.finished = True
+        self.exit_code = code
+        if not self.finished_future.done():
+            self.finished_future.set_result(code)
+        if self.status_file:       # the launcher collects <status_file>.<node>.json
+            try:
+                with open(f"{self.status_file}.{self.get_name()}.json", "w") as f:
+                    json.dump(self.node_report(), f)
+            except OSError as err:
+                self.get_logger().warning(f"cannot write the node report: {err}")
