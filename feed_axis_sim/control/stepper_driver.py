@@ -50,11 +50,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, overload
 
 import numpy as np
 
 from feed_axis_sim.params import ParameterError, build, spec
+from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["StepperDriverParams", "StepperDriver", "PulseTrain", "ideal_position",
            "excitation_angle"]
@@ -101,14 +102,28 @@ def excitation_angle(step_count: int, microsteps: int = 1, excitation: str = "tw
     return HOME[excitation] + step_count * (0.5 * math.pi) / microsteps
 
 
-def ideal_position(pulse_count: int | np.ndarray, lead: float = 1.0e-3,
-                   full_steps_per_rev: int = 200, microsteps: int = 1) -> float | np.ndarray:
+@overload
+def ideal_position(pulse_count: int, lead: float = ..., full_steps_per_rev: int = ...,
+                   microsteps: int = ...) -> float: ...
+
+
+@overload
+def ideal_position(pulse_count: IntArray, lead: float = ..., full_steps_per_rev: int = ...,
+                   microsteps: int = ...) -> FloatArray: ...
+
+
+def ideal_position(pulse_count: int | IntArray, lead: float = 1.0e-3,
+                   full_steps_per_rev: int = 200, microsteps: int = 1) -> float | FloatArray:
     """Ideal table position [m] after ``pulse_count`` (signed) pulses from home.
 
     ``pulse_count · lead / (full_steps_per_rev · microsteps)``: 5 µm per full step for the
-    1 mm lead and the 1.8° motor.
+    1 mm lead and the 1.8° motor. ``pulse_count``: an int, or an array of counts (any shape),
+    which gives the positions of the same shape.
     """
-    return pulse_count * (lead / (full_steps_per_rev * microsteps))
+    scale = lead / (full_steps_per_rev * microsteps)
+    if isinstance(pulse_count, np.ndarray):
+        return pulse_count.astype(np.float64) * scale
+    return pulse_count * scale
 
 
 @dataclass(frozen=True)
@@ -188,12 +203,12 @@ class StepperDriver:
                 ca, sa = float(round(ca)), float(round(sa))
         self._dir = (ca, sa)
 
-    def current_command(self) -> np.ndarray:
+    def current_command(self) -> FloatArray:
         """Phase current set point i* [A], shape (2,) (chopper; nominal for voltage mode)."""
         k = self.amplitude * self.params.I_rated
         return np.array([k * self._dir[0], k * self._dir[1]])
 
-    def update(self, pulse_count: int, t: float, currents: np.ndarray | None = None) -> np.ndarray:
+    def update(self, pulse_count: int, t: float, currents: FloatArray | None = None) -> FloatArray:
         """Phase voltages [V], shape (2,), for the pulse counter value at time t [s].
 
         ``currents`` (the measured phase currents [A], shape (2,)) is needed in chopper mode.

@@ -21,11 +21,14 @@ import logging
 import os
 import uuid
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, TypeVar
 
 from feed_axis_sim.params import ParameterError
 
 __all__ = ["Engine", "EngineInfo", "default_workers"]
+
+J = TypeVar("J")    # a task's input (a job)
+R = TypeVar("R")    # what the task returns for it
 
 #: a worker preload (Python source): a terminal's Ctrl-C reaches the whole process group; the
 #: command's process handles it (keeps the rows, closes the cluster), the local workers ignore it
@@ -114,8 +117,8 @@ class Engine:
         return EngineInfo(self.client.scheduler.address if self.client else "", self.scheduler is None,
                           len(w), sum(int(x.get("nthreads", 1)) for x in w.values()))
 
-    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], on_result: Callable[[Any, Any], None],
-            on_lost: Callable[[Any, BaseException], None]) -> None:
+    def map(self, fn: Callable[[J], R], jobs: Sequence[J], on_result: Callable[[J, R], None],
+            on_lost: Callable[[J, BaseException], None]) -> None:
         """Run ``fn(job)`` for every job on the cluster; ``on_result(job, result)`` as each
         finishes, ``on_lost(job, error)`` for a task that failed for good."""
         from distributed import as_completed
