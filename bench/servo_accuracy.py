@@ -1,4 +1,4 @@
-"""Accuracy of the servo axis integrator (ETD2RK, BallScrewAxis.step) against solve_ivp.
+"""Accuracy of the servo axis integrator (ETD2RK, BallScrewAxis.advance) against solve_ivp.
 
     .venv/bin/python bench/servo_accuracy.py [--json]
 
@@ -12,8 +12,13 @@ Prints, for the 6-DOF ball-screw model of config/servo_axis.yaml (nut at mid-str
   per halving (second order: 4x without friction);
 * the mechanical-energy drift of the undamped, frictionless free vibration (motor
   decoupled) over 0.2 s at h and h/2;
-* the round-off floor of the step: the same 3.09 s closed-loop reference cycle with the
-  summation order of Φ x reversed (what the vectorised kv sweep is compared against).
+* the round-off floor of the closed loop: the 3.09 s reference cycle run as two rows of the
+  studies' R-row loop whose initial rigid-body angles (~250 rad) differ in their last bit,
+  max |Δ| / range per signal: how far a last-bit difference of the state carries.
+
+Every figure goes through the one plant update (:meth:`BallScrewAxis.advance`, R = 1 for
+the open-loop runs, R = 2 for the round-off floor); the reference is the continuous model
+(:meth:`BallScrewAxis.derivatives`, K(x2) continuous) under LSODA.
 """
 from __future__ import annotations
 
@@ -30,10 +35,10 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from feed_axis_sim.analysis.servo_studies import _servo_machine, cycle_setpoints, run_closed_loop_many  # noqa: E402
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams  # noqa: E402
-from feed_axis_sim.params import load_run_config  # noqa: E402
+from feed_axis_sim.params import RunConfig, load_run_config  # noqa: E402
 from feed_axis_sim.sim.machines import build_machine  # noqa: E402
-from feed_axis_sim.sim.schedule import run_batch  # noqa: E402
 
 __all__ = ["main"]
 
@@ -79,22 +84,21 @@ def energy_drift(params: BallScrewAxisParams, h: float, t_end: float = 0.2) -> f
     return drift / e0
 
 
-def roundoff_floor(cfg) -> dict[str, float]:
-    machine = build_machine(cfg)
-    X = run_batch(machine).states()
+def roundoff_floor(cfg: RunConfig) -> dict[str, float]:
+    """max |Δ| / range per state over the reference cycle, between two closed-loop rows whose
+    initial rigid-body angles θ1, θ2, θ3 differ by one unit in the last place."""
+    machine = _servo_machine(cfg)
     plant = machine.plant_model
-
-    def step(x, u, h):
-        Phi, g_u, G1, G2, kn = plant._discretisation(int(round(x[4] / plant.grid_step)), h)
-        n0 = plant._remainder(x, kn)
-        a = Phi[:, ::-1] @ x[::-1] + g_u * float(u[0]) + G1 @ n0
-        return a + G2 @ (plant._remainder(a, kn) - n0)
-
-    plant.step = step
-    X2 = run_batch(machine).states()
-    rel = np.abs(X2 - X).max(axis=0) / np.ptp(X, axis=0)
-    names = plant.state_names
-    return {n: float(r) for n, r in zip(names, rel)}
+    N = int(round(machine.duration * machine.cfg.rates.control_hz))
+    xs, vs = cycle_setpoints(machine, N)
+    x0 = plant.initial_state()
+    X0 = np.repeat(x0[:, None], 2, axis=1)
+    X0[0:3, 1] = np.nextafter(x0[0:3], np.inf)
+    kv = machine.params.controller.kv_per_min
+    run = run_closed_loop_many(machine, [kv, kv], xs, vs, x_init=X0)
+    a, b = run.x[:, 0, :], run.x[:, 1, :]
+    rel = np.abs(b - a).max(axis=0) / np.ptp(a, axis=0)
+    return {n: float(r) for n, r in zip(plant.state_names, rel)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     d = out["energy_drift_rel"]
     print(f"  free vibration, 0.2 s: energy drift {d['h_0.1ms']:.2e} (h) / {d['h_0.05ms']:.2e} (h/2) relative")
     f = out["roundoff_floor_rel_range"]
-    print("  round-off floor (reversed Φx summation, 3.09 s cycle), max |Δ| / range: "
+    print("  round-off floor (closed-loop cycle, rigid-body angles 1 ulp apart), max |Δ| / range: "
           + ", ".join(f"{k} {f[k]:.1e}" for k in ("x3", "dtheta1", "dx0", "x0", "i_a")))
     print(f"  ({out['wall_time_s']:.1f} s)")
     return 0

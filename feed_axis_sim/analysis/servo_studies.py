@@ -271,8 +271,8 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
         Position-loop gain per row [1/min].
     x_ref, v_ref : ndarray, shape (N,) or (N, R)
         Position [m] and velocity [m/s] setpoint held at each control tick.
-    x_init : ndarray (13,), optional
-        Initial state (default: the plant's).
+    x_init : ndarray (13,) or (13, R), optional
+        Initial state, shared or per row (default: the plant's).
     k_FF : float or sequence of float (length R), optional
         Velocity feed-forward gain per row [-] (default: the machine's ``controller.k_FF``).
     k_p, k_i : float or sequence of float (length R), optional
@@ -299,7 +299,8 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
         plant._discretisation(node, h)
     t_setup = time.perf_counter() - t_setup
 
-    X = np.repeat((plant.initial_state() if x_init is None else x_init)[:, None], R, axis=1)
+    x0 = plant.initial_state() if x_init is None else np.asarray(x_init, dtype=float)
+    X = np.array(np.broadcast_to(x0.reshape(13, -1), (13, R)))
     I = np.zeros(R)                      # the velocity loops' integrators ∫ e dt [rad]
     xs = np.zeros((N, R, 13))
     Vs = np.zeros((N, R))

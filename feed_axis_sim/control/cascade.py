@@ -128,26 +128,46 @@ class CascadeParams:
 
 
 @numba.njit(cache=True)
-def _speed_reference(P: FloatArray, x_ref: FloatArray, v_set: FloatArray, x_meas: FloatArray,
-                     out: FloatArray) -> None:
-    for r in range(P.shape[1]):
-        w = (P[_KV, r] * (x_ref[r] - x_meas[r]) + P[_K_FF, r] * v_set[r]) / P[_H, r]
-        out[r] = 0.0 if math.isnan(w) else w       # an overflowed reference (inf - inf): standstill
+def _omega_ref(P: FloatArray, r: int, x_ref: float, v_set: float, x_meas: float) -> float:
+    w = (P[_KV, r] * (x_ref - x_meas) + P[_K_FF, r] * v_set) / P[_H, r]
+    return 0.0 if math.isnan(w) else w       # an overflowed reference (inf - inf): standstill
 
 
 @numba.njit(cache=True)
-def _velocity_loop(P: FloatArray, T: float, integral: FloatArray, omega_ref: FloatArray, omega: FloatArray,
-                   V: FloatArray, saturated: BoolArray) -> None:
+def _pi(P: FloatArray, T: float, integral: FloatArray, r: int, omega_ref: float, omega: float,
+        V: FloatArray, saturated: BoolArray) -> None:
+    e = omega_ref - omega
+    v_unsat = P[_K_P, r] * e + P[_K_I, r] * integral[r]
+    emf, window = P[_K_E, r] * omega, P[_R, r] * P[_I_MAX, r]
+    v = min(max(v_unsat, -P[_V_MAX, r], emf - window), P[_V_MAX, r], emf + window)
+    sat = v != v_unsat
+    V[r], saturated[r] = v, sat
+    # an infinite error (an overflowed reference) saturates this tick, never the integrator
+    if math.isfinite(e) and (not sat or math.copysign(1.0, e) != math.copysign(1.0, v_unsat)):
+        integral[r] += e * T
+
+
+@numba.njit(cache=True)
+def _speed_reference(P: FloatArray, W: FloatArray, out: FloatArray) -> None:
+    """ω_ref per row into ``out`` from W = [x_ref; v_set; x_meas] (3, R)."""
     for r in range(P.shape[1]):
-        e = omega_ref[r] - omega[r]
-        v_unsat = P[_K_P, r] * e + P[_K_I, r] * integral[r]
-        emf, window = P[_K_E, r] * omega[r], P[_R, r] * P[_I_MAX, r]
-        v = min(max(v_unsat, -P[_V_MAX, r], emf - window), P[_V_MAX, r], emf + window)
-        sat = v != v_unsat
-        V[r], saturated[r] = v, sat
-        # an infinite error (an overflowed reference) saturates this tick, never the integrator
-        if math.isfinite(e) and (not sat or math.copysign(1.0, e) != math.copysign(1.0, v_unsat)):
-            integral[r] += e * T
+        out[r] = _omega_ref(P, r, W[0, r], W[1, r], W[2, r])
+
+
+@numba.njit(cache=True)
+def _velocity_loop(P: FloatArray, T: float, integral: FloatArray, W: FloatArray, V: FloatArray,
+                   saturated: BoolArray) -> None:
+    """One period of the PI per row, from W = [ω_ref; ω] (2, R); ``integral`` updated in place."""
+    for r in range(P.shape[1]):
+        _pi(P, T, integral, r, W[0, r], W[1, r], V, saturated)
+
+
+@numba.njit(cache=True)
+def _cascade(P: FloatArray, T: float, integral: FloatArray, W: FloatArray, V: FloatArray,
+             saturated: BoolArray) -> None:
+    """Both loops per row, from W = [x_ref; v_set; x_meas; ω] (4, R)."""
+    for r in range(P.shape[1]):
+        _pi(P, T, integral, r, _omega_ref(P, r, W[0, r], W[1, r], W[2, r]), W[3, r], V, saturated)
 
 
 def speed_reference(p: CascadeParams, x_ref: FloatArray, v_set: FloatArray, x_meas: FloatArray) -> FloatArray:
@@ -166,7 +186,7 @@ def speed_reference(p: CascadeParams, x_ref: FloatArray, v_set: FloatArray, x_me
         Speed reference at the motor [rad/s] (0 where it overflowed to NaN).
     """
     out = np.empty(p.rows)
-    _speed_reference(p.table, _f64(x_ref), _f64(v_set), _f64(x_meas), out)
+    _speed_reference(p.table, _rows(p, x_ref, v_set, x_meas), out)
     return out
 
 
@@ -195,7 +215,7 @@ def velocity_loop(p: CascadeParams, integral: FloatArray, omega_ref: FloatArray,
     I = np.array(integral, dtype=np.float64)
     V = np.empty(p.rows)
     sat = np.empty(p.rows, dtype=np.bool_)
-    _velocity_loop(p.table, p.T, I, _f64(omega_ref), _f64(omega), V, sat)
+    _velocity_loop(p.table, p.T, I, _rows(p, omega_ref, omega), V, sat)
     return I, V, sat
 
 
@@ -203,11 +223,19 @@ def cascade_update(p: CascadeParams, integral: FloatArray, x_ref: FloatArray, v_
                    x_meas: FloatArray, omega: FloatArray) -> tuple[FloatArray, FloatArray, BoolArray]:
     """Both loops over one period T (the NC closes the velocity loop): shapes and units as
     :func:`speed_reference` and :func:`velocity_loop`; returns (integral', V, saturated)."""
-    return velocity_loop(p, integral, speed_reference(p, x_ref, v_set, x_meas), omega)
+    I = np.array(integral, dtype=np.float64)
+    V = np.empty(p.rows)
+    sat = np.empty(p.rows, dtype=np.bool_)
+    _cascade(p.table, p.T, I, _rows(p, x_ref, v_set, x_meas, omega), V, sat)
+    return I, V, sat
 
 
-def _f64(a: Any) -> FloatArray:
-    return np.ascontiguousarray(a, dtype=np.float64)
+def _rows(p: CascadeParams, *inputs: FloatArray) -> FloatArray:
+    """The inputs stacked (n_inputs, R), each broadcast to the R rows."""
+    W = np.empty((len(inputs), p.rows))
+    for i, a in enumerate(inputs):
+        W[i] = a
+    return W
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -228,9 +256,8 @@ class CascadeController:
         self.R, self.k_e, self.i_max = R, k_e, i_max
         self.gains = gains
         self._integral = np.zeros(1)      # ∫ e dt [rad]
-        # per-call work arrays: the loops take arrays, the axis has floats
-        self._x = np.zeros(3)
-        self._w = np.zeros(2)
+        # work arrays of the compiled loops: the loops take rows, the axis has floats
+        self._W = np.zeros((4, 1))
         self._V = np.zeros(1)
         self._sat = np.zeros(1, dtype=np.bool_)
 
@@ -254,19 +281,22 @@ class CascadeController:
 
     def speed_reference(self, x_ref: float, v_set: float, x_meas: float) -> float:
         """The position loop: ω_ref = (kv (x_ref - x_meas) + k_FF v_set) / h [rad/s]."""
-        x = self._x
-        x[0], x[1], x[2] = x_ref, v_set, x_meas
-        _speed_reference(self.params.table, x[0:1], x[1:2], x[2:3], self._w[0:1])
-        return float(self._w[0])
+        W = self._W
+        W[0, 0], W[1, 0], W[2, 0] = x_ref, v_set, x_meas
+        _speed_reference(self.params.table, W, self._V)
+        return float(self._V[0])
 
     def voltage(self, omega_ref: float, omega: float) -> tuple[float, bool]:
         """The velocity loop, one period T: the armature voltage [V] and whether it saturated."""
-        w = self._w
-        w[0], w[1] = omega_ref, omega
-        _velocity_loop(self.params.table, self.T, self._integral, w[0:1], w[1:2], self._V, self._sat)
+        W = self._W
+        W[0, 0], W[1, 0] = omega_ref, omega
+        _velocity_loop(self.params.table, self.T, self._integral, W, self._V, self._sat)
         return float(self._V[0]), bool(self._sat[0])
 
     def update(self, x_ref: float, v_set: float, x_meas: float, omega: float) -> ControlOutput:
         """Both loops, one period T (the NC closes the velocity loop)."""
-        V, saturated = self.voltage(self.speed_reference(x_ref, v_set, x_meas), omega)
-        return ControlOutput(voltage=V, saturated=saturated, following_error=x_ref - x_meas)
+        W = self._W
+        W[0, 0], W[1, 0], W[2, 0], W[3, 0] = x_ref, v_set, x_meas, omega
+        _cascade(self.params.table, self.T, self._integral, W, self._V, self._sat)
+        return ControlOutput(voltage=float(self._V[0]), saturated=bool(self._sat[0]),
+                             following_error=x_ref - x_meas)

@@ -165,8 +165,8 @@ def test_each_row_of_the_r_row_loop_equals_a_scalar_batch_run(servo_cfg, sweep):
         X = ref.states()
         V = np.array([c.voltage[0] for c in ref.records["command"]])
         E = ref.records["state"][-1].energy_motoring[0]
-        # every row runs the R = 1 kernels' arithmetic in their order: 1e-12 of each signal's
-        # range is round-off of the last bits only (a changed summation order moves dx0/dt by 1e-9)
+        # each row runs the R = 1 kernels' arithmetic in their order: 1e-12 of a signal's range
+        # is last-bit round-off only (one ulp in the initial angles moves dx0/dt by 2e-9 of it)
         span = np.ptp(X, axis=0)
         assert np.all(np.abs(run.x[:, r, :] - X) <= 1e-12 * span)
         assert np.all(np.abs(run.V[:, r] - V) <= 1e-12 * np.ptp(V))
