@@ -40,7 +40,7 @@ STALL_S = 1.0
 DEATH_GRACE_S = 4.0
 
 #: a node that wrote its report (it finished) and is still alive this long after is killed,
-#: and its reported exit code stands: its DDS teardown hangs (nodes.common.run_node)
+#: and its reported exit code stands: its DDS teardown hangs (nodes.run.run_nodes)
 TEARDOWN_S = 5.0
 
 
@@ -192,13 +192,13 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
         if time.monotonic() - since < TEARDOWN_S:
             return None
         try:
-            code = int(json.loads(report.read_text()).get("exit_code", 1))
+            code = int(json.loads(report.read_text()).get("exit_code", exit_codes.FAILED))
         except (OSError, ValueError):
-            code = 1
+            code = exit_codes.FAILED
         p.kill()
         p.wait()
         print(f"feed-axis-sim: warning: node '{n}' finished but its DDS teardown did not end within "
-              f"{TEARDOWN_S:g} s (Fast DDS #6513): killed; its own exit code {code} stands",
+              f"{TEARDOWN_S:g} s (Fast DDS deleting its participant): killed; its own exit code {code} stands",
               file=sys.stderr)
         return code
 

@@ -1,9 +1,14 @@
-"""One table of exit codes: the module, the README and docs/faults.md say the same, and the
-launcher passes a node's own code on."""
+"""One table of exit codes: the module, the README and docs/faults.md say the same, the nodes
+exit with the table's codes (a divergence, a refused parameter) and the launcher passes a
+node's own code on."""
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.launcher import LaunchError
@@ -24,3 +29,26 @@ def test_the_launcher_passes_a_nodes_parameter_bag_and_divergence_codes_on():
     assert [LaunchError("x", c).code for c in (2, 3, 4)] == [exit_codes.PARAMETER, exit_codes.BAG,
                                                              exit_codes.DIVERGED]
     assert [LaunchError("x", c).code for c in (1, -9, None, 5)] == [exit_codes.FAILED] * 4
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("deployment", [(), ("--container",)], ids=["processes", "composed"])
+def test_a_diverging_plant_ends_the_launch_with_the_divergence_code(servo_config_path, deployment):
+    """The plant integrator's divergence (a viscous friction the plant step cannot integrate)
+    ends its process, or the composed one, with DIVERGED, and `launch` passes it on."""
+    out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
+                          "--duration", "0.2", "--set", "plant.friction.b_v=100", *deployment],
+                         capture_output=True, text=True, timeout=180)
+    assert out.returncode == exit_codes.DIVERGED, out.stderr
+    assert "diverged" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.ros
+def test_a_node_refuses_a_bad_parameter_with_the_parameter_code(tmp_path):
+    """A node executable started with a parameter its schema refuses exits with PARAMETER."""
+    from feed_axis_sim.launcher import ros_environment
+    exe = Path(sys.prefix) / "lib/feed_axis_sim/axis_controller"
+    out = subprocess.run([str(exe), "--ros-args", "--params-file", str(ROOT / "config/servo_axis.yaml"),
+                          "-p", "controller.kv_per_min:=-1.0"], capture_output=True, text=True, timeout=120,
+                         env=ros_environment())
+    assert out.returncode == exit_codes.PARAMETER, out.stderr
