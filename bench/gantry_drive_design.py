@@ -19,30 +19,44 @@ What the script does:
    axis is two motors on two screws, modelled as one equivalent drive: two armatures on
    the same voltage, i.e. R/2, L/2, k_e, k_T per total ampere, 2 J, 2 i_max);
 2. for each axis, a grid over (k_p, k_i) with the other axes at their file gains: keep
-   the pairs whose closed loop (at the design bin and at the check bins) has all
-   eigenvalues inside |z| <= 1 - RADIUS_MARGIN and no mode less damped than ZETA_FLOOR
-   (the structure's own damping), and which stay stable
-   with both velocity gains doubled (gain margin 2) and for kv 625-6025 1/min (Table 1);
-   among those, the pair with the smallest linear following error on the paper's motion;
+   the acceptable pairs (below) and among those the pair with the smallest linear
+   following error on the paper's motion;
 3. the margins and the linear (small-signal) following error, torque, speed and voltage
    of the file's gains on the paper's motion (4.5 m/s² peak, 18 m/min).
+
+Verdict (:func:`acceptable`): the closed loop, at the design bin and at every check bin,
+
+* rings no longer than the structure itself: every eigenvalue |z| <= radius_max, the
+  largest |z| = exp(-ζ_k ω_k T) of the structure's own modes with the axes held;
+* is no less damped than the structure itself: every mode's ζ >= zeta_floor, the
+  structure's least modal damping ratio with the axes held;
+* stays stable (|z| < 1) with both velocity gains doubled (gain margin 2) and over kv
+  625-6025 1/min (Table 1 of the servo paper).
+
+radius_max and zeta_floor come from the parameter file's joint damping (``plant.damping``,
+eq. 5, :func:`~feed_axis_sim.analysis.gantry_modal.modal_damping` at the bins' positions),
+so the bounds follow the model: the paper's "some seconds" of ringing gives ζ = 0.003
+(docs/gantry.md) and a structure whose slowest mode sits at |z| ≈ 0.999 at 1 kHz. The
+drives are there to move the axes, not to damp the structure; they must not make it worse.
 
 The small-signal prediction ignores the bins' variation and the current-limit window; the
 batch command (``feed-axis-sim simulate config/gantry.yaml --set setpoint.moving=xyz
 --json``) is the check on the full model.
 
 Run: ``.venv/bin/python bench/gantry_drive_design.py [--config config/gantry.yaml] [--design] [--json]``
-(``--design`` adds the grid search, ~15 s).
+(``--design`` adds the grid search, 16 x 18 (k_p, k_i) pairs per axis).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +65,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from feed_axis_sim.analysis.gantry_modal import modal_damping  # noqa: E402
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile  # noqa: E402
+from feed_axis_sim.models.gantry_dynamics import GantryStructure  # noqa: E402
 from feed_axis_sim.models.gantry_params import GantryConfig  # noqa: E402
+from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams  # noqa: E402
 from feed_axis_sim.models.gantry_plant import GantryPlant, phi_functions  # noqa: E402
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, load_parameter_file  # noqa: E402
 
@@ -66,8 +83,6 @@ CHECK_BINS = (
     ((0.0, 0.0), (0.0, 0.0, 0.0)), ((0.4, 0.0), (0.0, 0.0, 0.0)), ((0.52, 0.12), (0.0, 0.0, 0.0)),
     ((0.4, 0.55), (0.0, 0.0, 0.0)), ((0.4, 0.0), (4.5, 4.5, 4.5)), ((0.52, 0.12), (-4.5, -4.5, -4.5)),
 )
-RADIUS_MARGIN = 0.005         # all eigenvalues |z| <= 0.995 (a 50 Hz mode at zeta 2 % sits at |z| = 0.9937)
-ZETA_FLOOR = 0.02             # no closed-loop mode less damped than the structure's own 2 % (eq. 5 at 50 Hz)
 KV_RANGE = (625.0, 6025.0)    # [1/min] Table 1 range of the servo paper: stable over all of it
 GAIN_MARGIN = 2.0             # stable with k_p and k_i both multiplied by this
 FE_DESIGN = 25e-6             # [m] small-signal following error the design asks for (target 100 um)
@@ -93,18 +108,21 @@ SCREW_EFFICIENCY = 0.9        # ball screw, forward efficiency (catalogue class 
 
 
 def load_config(path: str | Path = ROOT / "config" / "gantry.yaml") -> GantryConfig:
+    """The gantry's plant and drives sections of a parameter file."""
     m = load_parameter_file(path)
     return GantryConfig.from_mapping({k: m[k] for k in ("plant", "drives") if k in m})
 
 
-def make_plant(cfg: GantryConfig, drives=None) -> GantryPlant:
+def make_plant(cfg: GantryConfig, drives: GantryDrives | None = None) -> GantryPlant:
+    """The plant of ``cfg`` (or with other ``drives``) at the paper's start position."""
     p = dataclasses.replace(cfg.plant, x_initial=START[0], y_initial=START[1], z_initial=START[2])
     return GantryPlant(p, drives or cfg.drives)
 
 
 # --- linear model --------------------------------------------------------------------------------
 
-def discrete_plant(plant: GantryPlant, position=DESIGN_POSITION, accel=(0.0, 0.0, 0.0),
+def discrete_plant(plant: GantryPlant, position: tuple[float, float] = DESIGN_POSITION,
+                   accel: tuple[float, float, float] = (0.0, 0.0, 0.0),
                    T: float = T_CTRL) -> tuple[np.ndarray, np.ndarray]:
     """Φ (45, 45), Γ (45, 3): the plant frozen at the bin of (x2g, z3g, g̈), zero-order hold T."""
     x = np.zeros(45)
@@ -115,7 +133,7 @@ def discrete_plant(plant: GantryPlant, position=DESIGN_POSITION, accel=(0.0, 0.0
     return P0, T * P1 @ B
 
 
-def gain_arrays(drives, override: dict | None = None) -> dict[str, np.ndarray]:
+def gain_arrays(drives: GantryDrives, override: dict[str, dict[str, float]] | None = None) -> dict[str, np.ndarray]:
     """kv [1/s], k_p, k_i, h per axis (3,) from the drives, with {axis: {name: value}} overrides."""
     out = {k: np.zeros(3) for k in ("kv", "k_p", "k_i", "h")}
     for j, a in enumerate("xyz"):
@@ -147,7 +165,8 @@ def closed_loop(Phi: np.ndarray, Gam: np.ndarray, g: dict[str, np.ndarray], T: f
     return F, G
 
 
-def eig_summary(F: np.ndarray, T: float = T_CTRL) -> dict[str, float]:
+def eig_summary(F: np.ndarray, T: float = T_CTRL) -> dict[str, Any]:
+    """Spectral radius and least damping ratio of the discrete F, and the eigenvalues z, s = ln z / T."""
     z = np.linalg.eigvals(F)
     r = np.abs(z)
     s = np.log(z.astype(complex)) / T
@@ -157,7 +176,7 @@ def eig_summary(F: np.ndarray, T: float = T_CTRL) -> dict[str, float]:
 
 # --- small-signal run of the paper's motion -------------------------------------------------------
 
-def paper_reference(moving: str = "xyz", n: int = 2500, start=START) -> np.ndarray:
+def paper_reference(moving: str = "xyz", n: int = 2500, start: tuple[float, float, float] = START) -> np.ndarray:
     """[r (3), v (3)] per tick (n, 6) of the paper's motion (Section 5)."""
     ref = np.zeros((n, 6))
     ref[:, 0:3] = start
@@ -169,7 +188,8 @@ def paper_reference(moving: str = "xyz", n: int = 2500, start=START) -> np.ndarr
     return ref
 
 
-def linear_run(plant: GantryPlant, g: dict[str, np.ndarray], ref: np.ndarray, position=DESIGN_POSITION,
+def linear_run(plant: GantryPlant, g: dict[str, np.ndarray], ref: np.ndarray,
+               position: tuple[float, float] = DESIGN_POSITION,
                T: float = T_CTRL) -> dict[str, np.ndarray]:
     """Deviation-from-start small-signal run: following error (n, 3), current, voltage, speed."""
     Phi, Gam = discrete_plant(plant, position)
@@ -193,7 +213,7 @@ def linear_run(plant: GantryPlant, g: dict[str, np.ndarray], ref: np.ndarray, po
 
 # --- catalogue check -------------------------------------------------------------------------------
 
-def catalogue_check(drives, run: dict[str, np.ndarray] | None = None) -> dict[str, dict]:
+def catalogue_check(drives: GantryDrives, run: dict[str, np.ndarray] | None = None) -> dict[str, dict[str, Any]]:
     """Per axis: the torque per motor [N m] (quasi-static sizing and, with ``run``, the linear
     run's peak and RMS), speed [rpm], voltage against the catalogue, and the margins."""
     out = {}
@@ -230,12 +250,36 @@ def catalogue_check(drives, run: dict[str, np.ndarray] | None = None) -> dict[st
 
 # --- margins and design ----------------------------------------------------------------------------
 
-def margins(plant: GantryPlant, override: dict | None = None, bins=None) -> dict[str, float]:
-    """Worst case over the design and check bins: radius, zeta_min, the drive poles' damping,
-    and the worst radius with doubled velocity gains and over the kv range."""
-    bins = bins if bins is not None else ((DESIGN_POSITION, (0.0, 0.0, 0.0)),) + CHECK_BINS
+Bins = tuple[tuple[tuple[float, float], tuple[float, float, float]], ...]
+ALL_BINS: Bins = ((DESIGN_POSITION, (0.0, 0.0, 0.0)),) + CHECK_BINS
+
+
+@functools.lru_cache(maxsize=8)
+def structure_bounds(p: GantryParams, bins: Bins = ALL_BINS, T: float = T_CTRL) -> dict[str, float]:
+    """The structure's own decay with the axes held, the verdict's bounds (joint damping of p, eq. 5).
+
+    ``zeta_floor``: the least modal damping ratio over the bins' positions (x2g, 0, z3g);
+    ``radius_max``: the largest |z| = exp(Re(s_k) T) of those modes, i.e. the slowest decay of
+    the structure per control period T [s].
+    """
+    S = GantryStructure(p)
+    zeta, radius = 1.0, 0.0
+    for x2g, z3g in sorted({pos for pos, _ in bins}):
+        f_hz, zk = modal_damping(p, (x2g, 0.0, z3g), structure=S)
+        zeta = min(zeta, float(zk.min()))
+        radius = max(radius, float(np.exp(-zk * 2.0 * math.pi * f_hz * T).max()))
+    return {"zeta_floor": zeta, "radius_max": radius}
+
+
+def margins(plant: GantryPlant, override: dict[str, dict[str, float]] | None = None,
+            bins: Bins | None = None) -> dict[str, float]:
+    """Worst case over the design and check bins: radius, zeta_min, and the worst radius with
+    doubled velocity gains and over the kv range; with the structure's bounds
+    (:func:`structure_bounds`) that :func:`acceptable` holds them to."""
+    bins = bins if bins is not None else ALL_BINS
     g = gain_arrays(plant.drives, override)
-    res = {"radius": 0.0, "zeta_min": 1.0, "radius_gain_x2": 0.0, "radius_kv_range": 0.0}
+    res = {"radius": 0.0, "zeta_min": 1.0, "radius_gain_x2": 0.0, "radius_kv_range": 0.0,
+           **structure_bounds(plant.p, bins)}
     for pos, acc in bins:
         Phi, Gam = discrete_plant(plant, pos, acc)
         F, _ = closed_loop(Phi, Gam, g)
@@ -251,15 +295,18 @@ def margins(plant: GantryPlant, override: dict | None = None, bins=None) -> dict
 
 
 def acceptable(m: dict[str, float]) -> bool:
-    return (m["radius"] <= 1.0 - RADIUS_MARGIN and m["zeta_min"] >= ZETA_FLOOR
+    """The verdict on :func:`margins`: no mode rings longer or is less damped than the
+    structure's own (``radius_max``, ``zeta_floor``), stable with doubled gains and over the kv range."""
+    return (m["radius"] <= m["radius_max"] and m["zeta_min"] >= m["zeta_floor"]
             and m["radius_gain_x2"] < 1.0 and m["radius_kv_range"] < 1.0)
 
 
-def design_axis(plant: GantryPlant, axis: str, kp_grid, ki_grid, ref: np.ndarray,
-                override: dict | None = None, fe_design: float | None = None) -> tuple[dict, list]:
+def design_axis(plant: GantryPlant, axis: str, kp_grid: np.ndarray, ki_grid: np.ndarray, ref: np.ndarray,
+                override: dict[str, dict[str, float]] | None = None,
+                fe_design: float | None = None) -> tuple[dict[str, Any], list[tuple[float, float, float, float]]]:
     """Grid search for one axis (the others at ``override`` / file gains).
 
-    Every (k_p, k_i) is screened at the design bin (radius, damping floor); the survivors
+    Every (k_p, k_i) is screened at the design bin (the structure's radius and damping bounds); the survivors
     get the small-signal following error on ``ref``. Among the pairs that pass all margins
     (:func:`acceptable`, all bins, doubled gains, kv range) and reach ``fe_design`` (default
     FE_DESIGN), the most robust one is taken: the smallest spectral radius with both
@@ -269,13 +316,14 @@ def design_axis(plant: GantryPlant, axis: str, kp_grid, ki_grid, ref: np.ndarray
     j = "xyz".index(axis)
     base = {k: dict(v) for k, v in (override or {}).items()}
     Phi, Gam = discrete_plant(plant, DESIGN_POSITION)
+    bound = structure_bounds(plant.p)
     rows, cands = [], []
     for kp in kp_grid:
         for ki in ki_grid:
             ov = {**base, axis: {**base.get(axis, {}), "k_p": float(kp), "k_i": float(ki)}}
             g = gain_arrays(plant.drives, ov)
             e = eig_summary(closed_loop(Phi, Gam, g)[0])
-            if e["radius"] > 1.0 - RADIUS_MARGIN or e["zeta_min"] < ZETA_FLOOR:
+            if e["radius"] > bound["radius_max"] or e["zeta_min"] < bound["zeta_floor"]:
                 rows.append((kp, ki, e["radius"], math.nan))
                 continue
             fe = float(np.abs(linear_run(plant, g, ref)["fe"][:, j]).max())
@@ -296,7 +344,8 @@ def design_axis(plant: GantryPlant, axis: str, kp_grid, ki_grid, ref: np.ndarray
     return ({} if best is None else {"fe": best[0], "gains": best[1][axis], "margins": best[2]}), rows
 
 
-def report(cfg: GantryConfig, plant: GantryPlant) -> dict:
+def report(cfg: GantryConfig, plant: GantryPlant) -> dict[str, Any]:
+    """Margins, verdict, small-signal following error, catalogue check and gains of the file's drives."""
     g = gain_arrays(cfg.drives)
     ref = paper_reference("xyz")
     run = linear_run(plant, g, ref)
@@ -310,7 +359,7 @@ def report(cfg: GantryConfig, plant: GantryPlant) -> dict:
                       for j, a in enumerate("xyz")}}
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "config" / "gantry.yaml"))
     ap.add_argument("--design", action="store_true", help="grid search of k_p, k_i per axis")
@@ -335,8 +384,13 @@ def main(argv=None) -> int:
         return 0
     m = out["margins"]
     print(f"gantry drives ({a.config}), closed loop at 1 kHz, {len(CHECK_BINS) + 1} bins:")
-    print(f"  spectral radius {m['radius']:.5f} (margin {1 - m['radius']:.5f}, required {RADIUS_MARGIN}); "
-          f"least damped mode zeta {m['zeta_min']:.4f} (>= {ZETA_FLOOR})")
+    print(f"  structure alone (axes held, plant.damping zeta {cfg.plant.damping.zeta:g} at "
+          f"{cfg.plant.damping.f_ref:g} Hz): least damped mode zeta {m['zeta_floor']:.4f}, "
+          f"slowest decay |z| {m['radius_max']:.5f} per {T_CTRL * 1e3:g} ms")
+    print("  verdict: closed-loop |z| <= the structure's slowest, zeta >= the structure's least, "
+          f"stable with k_p, k_i x{GAIN_MARGIN:g} and over kv {KV_RANGE[0]:g}-{KV_RANGE[1]:g} 1/min")
+    print(f"  spectral radius {m['radius']:.5f} (<= {m['radius_max']:.5f}); "
+          f"least damped mode zeta {m['zeta_min']:.4f} (>= {m['zeta_floor']:.4f})")
     print(f"  k_p, k_i x{GAIN_MARGIN:g}: radius {m['radius_gain_x2']:.5f}; kv {KV_RANGE[0]:g}-{KV_RANGE[1]:g} 1/min: "
           f"radius {m['radius_kv_range']:.5f}  -> {'acceptable' if out['acceptable'] else 'NOT acceptable'}")
     for j, ax in enumerate("xyz"):
