@@ -35,16 +35,12 @@ from typing import Any, Sequence
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
 
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, build, spec
+from feed_axis_sim.typing import BoolArray, FloatArray
 
 __all__ = ["CascadeGains", "CascadeController", "CascadeParams", "ControlOutput", "cascade_update",
            "speed_reference", "velocity_loop"]
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-
 
 @dataclass(frozen=True, kw_only=True)
 class CascadeGains:
@@ -57,7 +53,8 @@ class CascadeGains:
 
     @classmethod
     def from_mapping(cls, mapping: dict[str, Any], prefix: str = "controller.") -> "CascadeGains":
-        return build(cls, mapping, prefix)
+        gains: CascadeGains = build(cls, mapping, prefix)
+        return gains
 
     @property
     def kv(self) -> float:

@@ -39,15 +39,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numba
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
 
 from feed_axis_sim.models.base import DivergenceError, DriveSignals
 from feed_axis_sim.models.friction import stribeck
 from feed_axis_sim.params import ParameterError, build, spec
+from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "MotorParams", "DrivelineParams", "ScrewParams", "FrictionParams", "BallScrewAxisParams",
@@ -58,10 +59,6 @@ DOF_NAMES = ("theta1", "theta2", "theta3", "x0", "x2", "x3")
 STATE_NAMES = DOF_NAMES + tuple(f"d{n}" for n in DOF_NAMES) + ("i_a",)
 #: the five springs of Fig. 9, in the paper's notation
 SPRING_NAMES = ("d12T", "d23T", "d0A", "d12A", "d23A")
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,8 +137,9 @@ class BallScrewAxisParams:
     x3_initial: float = spec(0.0, unit="m", doc="slide position at t = 0")
 
     @classmethod
-    def from_mapping(cls, plant: dict) -> "BallScrewAxisParams":
-        return build(cls, plant, "plant.")
+    def from_mapping(cls, plant: dict[str, Any]) -> "BallScrewAxisParams":
+        params: BallScrewAxisParams = build(cls, plant, "plant.")
+        return params
 
     # --- derived quantities (SI) -------------------------------------------------------------
     @property
@@ -216,8 +214,8 @@ class BallScrewAxis:
         Spacing [m] of the nut positions at which the linear part is discretised exactly.
     """
 
-    state_names = STATE_NAMES
-    input_names = ("V_a",)
+    state_names: tuple[str, ...] = STATE_NAMES
+    input_names: tuple[str, ...] = ("V_a",)
 
     def __init__(self, params: BallScrewAxisParams, grid_step: float = 0.005) -> None:
         self.p = params
@@ -276,6 +274,7 @@ class BallScrewAxis:
         return x
 
     def friction_torque(self, omega3: float) -> float:
+        """T_f(dθ3/dt) [N m] of the configured friction model at the screw speed [rad/s]."""
         return self._friction(omega3)
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -351,7 +350,8 @@ class BallScrewAxis:
         E = scipy.linalg.expm(C)
 
         def unscale(B: FloatArray) -> FloatArray:
-            return B / s[:, None] * s[None, :]
+            out: FloatArray = B / s[:, None] * s[None, :]
+            return out
         P1 = unscale(E[0:n, n:2 * n]) * h          # ∫0^h e^{As} ds            = h φ1(hA)
         P2 = unscale(E[0:n, 2 * n:3 * n]) * h      # ∫0^h e^{A(h-s)} s/h ds    = h φ2(hA)
         b_u = np.zeros(n)
@@ -515,7 +515,7 @@ def _friction_nb(w: float, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray) 
     if model == 1.0:
         a = abs(w) / w_s
         hump = math.exp(-(a * a if delta == 2.0 else a ** delta))
-        return (T_c + (T_s - T_c) * hump) * math.tanh(w / w_eps) + b_v * w
+        return float((T_c + (T_s - T_c) * hump) * math.tanh(w / w_eps) + b_v * w)
     return float(math.tanh(w / w_eps) * np.interp(abs(w), tab_w, tab_T) + b_v * w)
 
 
@@ -610,7 +610,7 @@ def _etd2_rows(X: FloatArray, V: FloatArray, h: float, n_steps: int, done: IntAr
     return _DONE
 
 
-def _make_friction(fp: FrictionParams):
+def _make_friction(fp: FrictionParams) -> Callable[[float], float]:
     if fp.model == "none":
         return lambda w: 0.0
     if fp.model == "stribeck":

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union, overload
+from typing import Any, Union, overload
 
 import numpy as np
 
@@ -43,7 +43,8 @@ def stribeck(v: np.ndarray, F_c: float, F_s: float, v_s: float, delta: float = .
              b_v: float = ..., v_eps: float = ...) -> np.ndarray: ...
 
 
-def stribeck(v, F_c, F_s, v_s, delta=2.0, b_v=0.0, v_eps=1e-6):
+def stribeck(v: ArrayLike, F_c: float, F_s: float, v_s: float, delta: float = 2.0, b_v: float = 0.0,
+             v_eps: float = 1e-6) -> ArrayLike:
     """Regularised Stribeck friction force (or torque) at the speed ``v``.
 
     Parameters
@@ -72,12 +73,13 @@ def stribeck(v, F_c, F_s, v_s, delta=2.0, b_v=0.0, v_eps=1e-6):
         # δ = 2 is the common case: a*a is ~10x cheaper than a**2.0 with pow()
         hump = math.exp(-(a * a if delta == 2.0 else a ** delta))
         return (F_c + (F_s - F_c) * hump) * math.tanh(v / v_eps) + b_v * v
-    v = np.asarray(v, dtype=float)
-    hump = np.exp(-np.abs(v / v_s) ** delta)
-    return (F_c + (F_s - F_c) * hump) * np.tanh(v / v_eps) + b_v * v
+    w = np.asarray(v, dtype=float)
+    humps = np.exp(-np.abs(w / v_s) ** delta)
+    return (F_c + (F_s - F_c) * humps) * np.tanh(w / v_eps) + b_v * w
 
 
-def stribeck_slope(v, F_c, F_s, v_s, delta=2.0, b_v=0.0, v_eps=1e-6):
+def stribeck_slope(v: ArrayLike, F_c: float, F_s: float, v_s: float, delta: float = 2.0, b_v: float = 0.0,
+                   v_eps: float = 1e-6) -> ArrayLike:
     """dF/dv of :func:`stribeck` (for Jacobians and stability estimates), same shapes/units.
 
     At v = 0 the slope is ``F_s / v_eps + b_v``, the largest it gets.
@@ -110,8 +112,9 @@ class StribeckParams:
     v_eps: float = spec(1e-6, positive=True, doc="tanh regularisation speed [m/s or rad/s]")
 
     @classmethod
-    def from_mapping(cls, mapping: dict, prefix: str = "") -> "StribeckParams":
-        return build(cls, mapping, prefix)
+    def from_mapping(cls, mapping: dict[str, Any], prefix: str = "") -> "StribeckParams":
+        params: StribeckParams = build(cls, mapping, prefix)
+        return params
 
     def __call__(self, v: ArrayLike) -> ArrayLike:
         return stribeck(v, self.F_c, self.F_s, self.v_s, self.delta, self.b_v, self.v_eps)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
@@ -29,7 +29,7 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
     with BagWriter(record, topics, info, compression=cfg.recording.compression) as bag:
         recorded = {t.lstrip("/") for t in topics}
 
-        def sink(topic: str, rec) -> None:
+        def sink(topic: str, rec: Any) -> None:
             if topic in recorded:
                 bag.write_record("/" + topic, rec)
         return run_batch(machine, sink=sink, progress=progress, keep=keep)

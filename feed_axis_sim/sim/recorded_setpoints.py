@@ -2,14 +2,17 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar
 
 import numpy as np
 
 from feed_axis_sim.sim.records import SetpointSample
 from feed_axis_sim.sim.stages import stamp_ns
 
-__all__ = ["RecordedSetpointStage", "own_or_recorded"]
+__all__ = ["RecordedSetpointStage", "own_or_recorded", "recorded_stage"]
+
+Stage = TypeVar("Stage")
+Triple = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
 
 
 class RecordedSetpointStage:
@@ -27,11 +30,13 @@ class RecordedSetpointStage:
         from feed_axis_sim.bag.errors import BagError
         from feed_axis_sim.bag.reader import iter_messages, topic_types
         types = topic_types(bag)
-        self.rate_hz, self.samples, self.trajectory = rate_hz, [], None
+        self.rate_hz = rate_hz
+        self.samples: list[Any] = []
+        self.trajectory: _JointTrajectoryProfile | None = None
         sp_topics = [t for t in types if t.rsplit("/", 1)[-1] == "setpoint"]
         traj_topics = [t for t, ty in types.items() if ty == "trajectory_msgs/msg/JointTrajectory"]
         if sp_topics:
-            fields = [f for f in record_cls.__dataclass_fields__ if f != "stamp_ns"]
+            fields = [f.name for f in dataclasses.fields(record_cls) if f.name != "stamp_ns"]
             for _, _, msg in iter_messages(bag, sp_topics[:1]):
                 kw = {f: getattr(msg, f) for f in fields}
                 kw = {k: tuple(v.tolist()) if isinstance(v, np.ndarray) else tuple(v) if isinstance(v, list) else v
@@ -50,7 +55,8 @@ class RecordedSetpointStage:
             return self.trajectory.duration
         return len(self.samples) / self.rate_hz
 
-    def sample(self, j: int):
+    def sample(self, j: int) -> Any:
+        """Setpoint sample j: a record of the machine's setpoint type."""
         if self.trajectory is not None:
             ns = stamp_ns(j, self.rate_hz)
             x, v, a = self.trajectory.sample(ns * 1e-9)
@@ -65,7 +71,7 @@ class RecordedSetpointStage:
 class _JointTrajectoryProfile:
     """A JointTrajectory as position/velocity/acceleration functions of time (per axis)."""
 
-    def __init__(self, msg, joint_names: tuple[str, ...]) -> None:
+    def __init__(self, msg: Any, joint_names: tuple[str, ...]) -> None:
         from scipy.interpolate import CubicHermiteSpline
         from feed_axis_sim.bag.errors import BagError
         names = list(msg.joint_names)
@@ -83,7 +89,8 @@ class _JointTrajectoryProfile:
         self.x, self.spline = X, CubicHermiteSpline(t, X, V, axis=0)
         self.duration = self.t1
 
-    def sample(self, t: float):
+    def sample(self, t: float) -> Triple:
+        """Position [m], velocity [m/s] and acceleration [m/s²] per axis at time t [s] (held past the ends)."""
         tc = min(max(t, self.t0), self.t1)
         x = self.spline(tc)
         if t != tc:
@@ -92,10 +99,15 @@ class _JointTrajectoryProfile:
 
 
 
-def own_or_recorded(machine: Any, own: Callable[[], Any]) -> Any:
+def recorded_stage(machine: Any) -> RecordedSetpointStage:
+    """The setpoints of the bag the run replays (``cfg.setpoints_from``), for ``machine``'s setpoint type."""
+    return RecordedSetpointStage(machine.cfg.setpoints_from, machine.setpoint_type[1],
+                                 machine.cfg.rates.setpoint_hz, machine.cfg.ros.joint_names)
+
+
+def own_or_recorded(machine: Any, own: Callable[[], Stage]) -> Stage | RecordedSetpointStage:
     """The machine's own setpoint stage, or the recorded one when the run replays a bag."""
     if machine.cfg.setpoints_from:
-        return RecordedSetpointStage(machine.cfg.setpoints_from, machine.setpoint_type[1],
-                                     machine.cfg.rates.setpoint_hz, machine.cfg.ros.joint_names)
+        return recorded_stage(machine)
     return own()
 

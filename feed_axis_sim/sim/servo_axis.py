@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 
 from feed_axis_sim.control.cascade import CascadeController, CascadeGains
@@ -11,7 +12,7 @@ from feed_axis_sim.control.profiles import Cycle, CycleParams
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig
-from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
 
@@ -83,7 +84,7 @@ class ServoControllerStage:
         return CommandSample(st.stamp_ns, st.seq, ("V_a",), (out.voltage,), out.saturated, self.fe.state,
                              (out.following_error,))
 
-    def report(self) -> dict:
+    def report(self) -> dict[str, Any]:
         """Events for /diagnostics and the run summary."""
         return {"drive_state": ("following", "braking", "halted")[self.fe.state], "alarm": self.fe.alarm,
                 "saturated_ticks": self.saturations, "alarm_resets": self.resets, **self.guard.events}
@@ -157,7 +158,7 @@ class ServoAxisMachine:
         self.cycle = Cycle(self.params.setpoint)
         self.duration = cfg.duration if cfg.duration > 0 else self.cycle.duration
         if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = self.setpoint_stage().duration
+            self.duration = recorded_stage(self).duration
         self._plant: BallScrewAxis | None = None
 
     @property
@@ -166,7 +167,7 @@ class ServoAxisMachine:
             self._plant = BallScrewAxis(self.params.plant)
         return self._plant
 
-    def setpoint_stage(self) -> ServoSetpointStage:
+    def setpoint_stage(self) -> ServoSetpointStage | RecordedSetpointStage:
         return own_or_recorded(self, lambda: ServoSetpointStage(self.cycle, self.cfg.rates.setpoint_hz,
                                                                 self.axis_names[0]))
 

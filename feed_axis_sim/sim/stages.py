@@ -6,10 +6,10 @@ of its slot held; where the drive closes the velocity loop (``rates.drive_veloci
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeController, CascadeGains
+from feed_axis_sim.models.base import Plant
 from feed_axis_sim.sim.records import CommandSample, StateSample
 
 __all__ = ["DriveVelocityLoops", "PlantStage", "speed_channels", "stamp_ns"]
@@ -61,7 +61,7 @@ class PlantStage:
     counts it, and a per-tick sample of V i would miss the current's ripple within a period.
     """
 
-    def __init__(self, plant, substeps: int, h: float, name: str,
+    def __init__(self, plant: Plant, substeps: int, h: float, name: str,
                  drive: "DriveVelocityLoops | None" = None) -> None:
         self.plant, self.substeps, self.h, self.name, self.drive = plant, substeps, h, name, drive
         self.n_inputs = len(plant.input_names)
@@ -91,8 +91,9 @@ class PlantStage:
         first period needs, ~0.2 s, before the run's clock (or its wall-time count) starts.
         Leaves no trace in the results: lockstep still equals batch bit for bit."""
         x, u = self.plant.initial_state(), np.zeros(self.n_inputs)
-        if hasattr(self.plant, "advance"):
-            self.plant.advance(x, u, self.h, 1)
+        advance = getattr(self.plant, "advance", None)
+        if advance is not None:
+            advance(x, u, self.h, 1)
         else:
             self.plant.step(x, u, self.h)
 
@@ -113,8 +114,9 @@ class PlantStage:
         """``substeps`` plant steps with the input u held."""
         # plants with a compiled multi-step advance take the period in one call and integrate
         # the energy themselves, at the same plant step
-        if hasattr(self.plant, "advance"):
-            x, e = self.plant.advance(x, u, self.h, substeps)
+        advance = getattr(self.plant, "advance", None)
+        if advance is not None:
+            x, e = advance(x, u, self.h, substeps)
             self.energy += e
             return x
         power = self.plant.electrical_power

@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, cast
 
 from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriver, StepperDriverParams, ideal_position
+from feed_axis_sim.models.base import Plant
 from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
-from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
 
@@ -53,7 +55,7 @@ class StepperDriverStage:
         u = self.driver.update(sp.pulse_count, st.stamp_ns * 1e-9, currents)
         return CommandSample(st.stamp_ns, st.seq, ("u_a", "u_b"), (float(u[0]), float(u[1])), False, 0)
 
-    def report(self) -> dict:
+    def report(self) -> dict[str, Any]:
         return {}
 
 
@@ -98,7 +100,7 @@ class StepperStageMachine:
         self.train = PulseTrain(sp.frequency, sp.count, sp.direction, sp.t_start)
         self.duration = cfg.duration if cfg.duration > 0 else self.train.t_last + sp.settle
         if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = self.setpoint_stage().duration
+            self.duration = recorded_stage(self).duration
         self._plant: StepperStage | None = None
 
     @property
@@ -107,7 +109,7 @@ class StepperStageMachine:
             self._plant = StepperStage(self.plant_params, self.driver_params.excitation)
         return self._plant
 
-    def setpoint_stage(self) -> StepperSetpointStage:
+    def setpoint_stage(self) -> StepperSetpointStage | RecordedSetpointStage:
         return own_or_recorded(self, lambda: StepperSetpointStage(
             self.train, self.driver_params.microsteps, self.plant_params.screw.lead, self.cfg.rates.setpoint_hz))
 
@@ -121,7 +123,8 @@ class StepperStageMachine:
         return StepperDriverStage(StepperDriver(self.driver_params))
 
     def plant_stage(self) -> PlantStage:
-        return PlantStage(self.plant_model, self.cfg.rates.plant_substeps,
+        # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
+        return PlantStage(cast(Plant, self.plant_model), self.cfg.rates.plant_substeps,
                           self.cfg.rates.plant_step, self.name)
 
     def monitor_stage(self) -> StepperMonitorStage:
