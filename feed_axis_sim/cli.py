@@ -84,7 +84,7 @@ class _Progress:
 
 
 def _summary(machine: str, mode: str, sim: float, wall: float, startup: float, rate: int,
-             bag: str | None, metrics: dict) -> dict[str, Any]:
+             bag: str | None, metrics: dict[str, Any]) -> dict[str, Any]:
     return {
         "machine": machine, "mode": mode, "sim_time_s": sim, "wall_time_s": wall,
         "startup_s": startup, "real_time_factor": sim / wall if wall > 0 else math.inf,
@@ -126,7 +126,7 @@ def _print_summary(s: dict[str, Any]) -> None:
         print(f"  bag                    {s['bag']}")
 
 
-def _bag_metrics(bag: str) -> dict:
+def _bag_metrics(bag: str) -> dict[str, Any]:
     """The summary's metrics (:func:`feed_axis_sim.analysis.metrics.run_metrics`) of the
     recorded bag, streamed in bounded memory however long the run; a foreign writer's
     samples on the suite's topics are left out (``analyze`` counts them)."""
@@ -139,7 +139,7 @@ def _bag_metrics(bag: str) -> dict:
         return {}
 
 
-def _recorded_of_published(reports: dict[str, dict], namespace: str) -> dict[str, list[int]]:
+def _recorded_of_published(reports: dict[str, dict[str, Any]], namespace: str) -> dict[str, list[int]]:
     """Stream -> [samples in the bag, samples its node published] (a gap in seq that the
     producer skipped is in neither; one lost between producer and recorder shows here)."""
     recorded = reports.get("recorder", {}).get("messages", {})
@@ -151,11 +151,11 @@ def _recorded_of_published(reports: dict[str, dict], namespace: str) -> dict[str
     return out if recorded else {}
 
 
-def _node_metrics(reports: dict[str, dict]) -> dict:
+def _node_metrics(reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """The summary's metrics of a run that was not recorded: what the nodes kept (the
     monitor's peaks, the controller's drive counts, the plant's energy), same keys as
     :func:`_bag_metrics`."""
-    out: dict = {"source": "nodes"}
+    out: dict[str, Any] = {"source": "nodes"}
     for r in reports.values():
         out.update(r.get("metrics", {}))
     return out
@@ -193,7 +193,9 @@ def delay_margin_warning(cfg: RunConfig, remedy: str) -> str | None:
         return None     # the drive closes the velocity loop, on its own period, without the transport delay
     from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
     from feed_axis_sim.sim.machines import build_machine
+    from feed_axis_sim.sim.servo_axis import ServoAxisMachine
     machine, d = build_machine(cfg), cfg.rates.command_delay_ticks
+    assert isinstance(machine, ServoAxisMachine)
     rho = max(loop_spectral_radius(machine, d), loop_spectral_radius(machine, d + 1))
     if rho < 1.0:
         return None
@@ -209,10 +211,10 @@ def _warn_delay_margin(cfg: RunConfig) -> None:
         print(f"feed-axis-sim: warning: {warning}", file=sys.stderr)
 
 
-def _composed(args: argparse.Namespace, cfg) -> bool:
+def _composed(args: argparse.Namespace, cfg: RunConfig) -> bool:
     """The deployment: as asked, else composed in realtime (one process holds the loop on a
     2-core machine where five do not: docs/performance.md) and a process per node in lockstep."""
-    return cfg.clock_mode == "realtime" if args.container is None else args.container
+    return cfg.clock_mode == "realtime" if args.container is None else bool(args.container)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
@@ -438,7 +440,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code: int = args.func(args)
+        return code
     except ParameterError as err:
         print(f"feed-axis-sim: error: {err}", file=sys.stderr)
         return exit_codes.PARAMETER

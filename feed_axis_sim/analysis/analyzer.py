@@ -70,6 +70,7 @@ class _Move:
     last_was_outside: bool = False
     energy_J: float = 0.0
     fe_peak_m: float = 0.0
+    settle: float | None = None         # [s] from the start; None: never settled
 
 
 class _Analyzer:
@@ -81,7 +82,7 @@ class _Analyzer:
         self.block, self.window = block, window
         self.seq: dict[str, SeqTracker] = {}
         self.decoder = BlockDecoder()
-        self.heap: list[tuple] = []
+        self.heap: list[tuple[int, int, int, int, str, Any]] = []
         self.counter = 0
         self.buf: dict[str, list[Any]] = {b: [] for b in PRIORITY}
         self.counts: dict[str, int] = {b: 0 for b in PRIORITY}
@@ -93,8 +94,9 @@ class _Analyzer:
         self.tick_ns: dict[str, int] = {}
         for b, hz in (("setpoint", "setpoint_hz"), ("state", "control_hz"), ("command", "control_hz"),
                       ("tcp_deviation", "monitor_hz")):
-            if info.rate(hz):
-                self.tick_ns[b] = 1_000_000_000 // int(info.rate(hz))       # as stamp_ns
+            rate = info.rate(hz)
+            if rate:
+                self.tick_ns[b] = 1_000_000_000 // int(rate)       # as stamp_ns
         self.size: dict[str, int] = {}
         self.foreign: dict[str, int] = {}
         band = settle_band if settle_band is not None else info.param("monitor.tolerance")
@@ -111,7 +113,8 @@ class _Analyzer:
         self._pulse_last: tuple[float, int] | None = None     # (stamp [s] of the last pulse, count)
         self._pulse_seen = False
         # state-block carries
-        self.dt: float | None = 1.0 / info.rate("control_hz") if info.rate("control_hz") else None
+        control_hz = info.rate("control_hz")
+        self.dt: float | None = 1.0 / control_hz if control_hz else None
         self.t_first: int | None = None
         self.t_last: int | None = None
         self.fe = RunningStats()
@@ -181,7 +184,7 @@ class _Analyzer:
         return False
 
     # time order -------------------------------------------------------------------------------
-    def _emit(self, item: tuple) -> None:
+    def _emit(self, item: tuple[int, int, int, int, str, Any]) -> None:
         b, msg = item[4], item[5]
         buf = self.buf[b]
         buf.append(msg)
@@ -235,7 +238,8 @@ class _Analyzer:
             vel = blk.col("velocity").reshape(n, -1)
             mov = vel != 0.0
             if not self.axis_names:
-                self.axis_names = list(blk.first.axis_names) or [f"axis{i}" for i in range(pos.shape[1])]
+                names = list(getattr(blk.first, "axis_names", ()))
+                self.axis_names = names or [f"axis{i}" for i in range(pos.shape[1])]
         if self.sp_pos.shape[0] == 0 or self.sp_pos.shape[1] != pos.shape[1]:
             self.sp_t, self.sp_pos, self.sp_mov, self.sp_vel = t, pos, mov.reshape(pos.shape), vel
         else:
@@ -279,7 +283,7 @@ class _Analyzer:
             cum = blk.col("energy_motoring").reshape(n, -1)
             if self.E_plant_first is None:
                 self.E_plant_first = self.E_plant_prev = cum[0].copy()
-            if cum.shape[1] == self.E_plant_prev.shape[0]:
+            if self.E_plant_prev is not None and cum.shape[1] == self.E_plant_prev.shape[0]:
                 e_tick = np.diff(np.vstack([self.E_plant_prev, cum]), axis=0).sum(axis=1)
                 self.E_plant_prev = cum[-1].copy()
         series: dict[str, np.ndarray] = {"state.t_s": (t - self.t_first) * 1e-9}
@@ -314,7 +318,7 @@ class _Analyzer:
         ts = t * 1e-9
         self.fe.feed(e)
         self.fe_final = e[-1].tolist()
-        if self.moved is None:
+        if self.moved is None or self.prev_mov is None or self.prev_sp is None or self.home is None:
             self.moved = np.zeros(na, dtype=bool)
             self.prev_mov = np.zeros(na, dtype=bool)
             self.prev_sp = sp[0].copy()
@@ -340,8 +344,9 @@ class _Analyzer:
             for s_i in range(len(bounds) - 1):
                 a, b = bounds[s_i], bounds[s_i + 1]
                 if s_i > 0:                      # a move starts at a
-                    if self.moves[i] is not None:
-                        self._close_move(i, self.moves[i])
+                    open_move = self.moves[i]
+                    if open_move is not None:
+                        self._close_move(i, open_move)
                     start_pos = float(sp[a - 1, i]) if a > 0 else float(self.prev_sp[i])
                     self.moves[i] = _Move(i, float(ts[a]), start_pos)
                     self.n_moves[i] += 1
@@ -359,12 +364,12 @@ class _Analyzer:
                     mv.end_s = float(ts[seg_end[0]])
                     mv.end_pos = float(sp[seg_end[0], i])
         # closed cycles: every axis back at standstill at the start position after a move
-        home = ~mov.any(axis=1) & np.all(np.abs(sp - self.home) <= 1e-12, axis=1)
-        any_mov = mov.any(axis=1)
+        home = np.asarray(~mov.any(axis=1) & np.all(np.abs(sp - self.home) <= 1e-12, axis=1))
+        any_mov = np.asarray(mov.any(axis=1))
         prev_home = np.concatenate([[self.prev_home], home[:-1]])
         arrivals = np.flatnonzero(home & ~prev_home)
         last_cut = -1
-        for c in arrivals:
+        for c in arrivals.tolist():
             seg_moved = self.cycle_moved or bool(any_mov[last_cut + 1:c + 1].any())
             if seg_moved:
                 E_at = E_before + float(E_cum[c])
@@ -404,13 +409,14 @@ class _Analyzer:
         else:
             settle = 0.0 if mv.last_outside_s is None else mv.last_outside_s + dt - mv.start_s
             self.settle[i].append(settle)
-        mv.settle = settle  # type: ignore[attr-defined]
+        mv.settle = settle
         if len(self.done_moves[i]) < MAX_LISTED_MOVES:
             self.done_moves[i].append(mv)
 
     def _frf_feed(self, u: np.ndarray, y: np.ndarray) -> None:
         from feed_axis_sim.analysis.frf import WelchH1
         if self.welch is None:
+            assert self.dt is not None          # set by the first state block
             fs = 1.0 / self.dt
             nper = (int(self.frf_request) if not isinstance(self.frf_request, bool)
                     else 2 ** max(4, int(math.floor(math.log2(max(fs / 2.0, 16.0))))))
@@ -462,7 +468,9 @@ class _Analyzer:
         rates = {k: info.rates.get(k) for k in ("control_hz", "setpoint_hz", "monitor_hz")}
         if rates["control_hz"] is None and dt:
             rates["control_hz"] = round(1.0 / dt, 6)
-        sim_time = None if self.t_first is None else (self.t_last - self.t_first) * 1e-9 + (dt or 0.0)
+        t_first = self.t_first if self.t_first is not None else 0
+        sim_time = (None if self.t_first is None or self.t_last is None
+                    else (self.t_last - self.t_first) * 1e-9 + (dt or 0.0))
         out: dict[str, Any] = {
             "schema": SCHEMA,
             "machine": machine,
@@ -488,12 +496,12 @@ class _Analyzer:
         for i in range(na):
             for mv in self.done_moves[i]:
                 move_list.append({
-                    "axis": i, "start_s": mv.start_s - self.t_first * 1e-9,
-                    "end_s": None if mv.end_s is None else mv.end_s - self.t_first * 1e-9,
+                    "axis": i, "start_s": mv.start_s - t_first * 1e-9,
+                    "end_s": None if mv.end_s is None else mv.end_s - t_first * 1e-9,
                     "distance_m": None if mv.end_pos is None else mv.end_pos - mv.start_pos,
-                    "settle_time_s": mv.settle,  # type: ignore[attr-defined]
-                    "settle_after_end_s": (None if mv.settle is None or mv.end_s is None  # type: ignore[attr-defined]
-                                           else mv.start_s + mv.settle - mv.end_s),  # type: ignore[attr-defined]
+                    "settle_time_s": mv.settle,
+                    "settle_after_end_s": (None if mv.settle is None or mv.end_s is None
+                                           else mv.start_s + mv.settle - mv.end_s),
                     "energy_motoring_J": mv.energy_J, "following_error_peak_m": mv.fe_peak_m})
         out["moves"] = {
             "band_m": self.band,
@@ -505,12 +513,14 @@ class _Analyzer:
             "listed_max": MAX_LISTED_MOVES,
         }
         if self.dev.n:
-            period = (1.0 / info.rate("monitor_hz") if info.rate("monitor_hz")
+            monitor_hz = info.rate("monitor_hz")
+            period = (1.0 / monitor_hz if monitor_hz
                       else ((self.t_tcp[-1] - self.t_tcp[0]) * 1e-9 / max(self.dev.n - 1, 1)))
+            over = self.dev_over if self.dev_over is not None else np.zeros(0)
             out["tcp_deviation"] = {
                 "peak_m": self.dev.peak_list(), "p2p_m": self.dev.p2p_list(), "rms_m": self.dev.rms_list(),
                 "tolerance_m": self.tol,
-                "time_over_tolerance_s": (self.dev_over * period).tolist(),
+                "time_over_tolerance_s": (over * period).tolist(),
                 "breaches": self.breaches, "breach_time_s": self.breaches * period,
             }
         else:
@@ -552,10 +562,12 @@ class _Analyzer:
         dur = self._duration()
         hz = {"setpoint": "setpoint_hz", "state": "control_hz", "command": "control_hz",
               "tcp_deviation": "monitor_hz"}.get(b)
-        if not dur or hz is None or not self.info.rate(hz) or not self.info.rate("control_hz"):
+        rate = self.info.rate(hz) if hz is not None else None
+        control_hz = self.info.rate("control_hz")
+        if not dur or not rate or not control_hz:
             return None
-        n = int(round(float(dur) * self.info.rate("control_hz")))
-        d = int(round(self.info.rate("control_hz") / self.info.rate(hz)))
+        n = int(round(float(dur) * control_hz))
+        d = int(round(control_hz / rate))
         return -(-n // d)
 
     def _duration(self) -> float | None:

@@ -61,7 +61,7 @@ class _TimeOrdered:
         self.window = window
 
     def __iter__(self) -> Iterator[tuple[int, str, Any]]:
-        heap: list[tuple] = []
+        heap: list[tuple[int, int, int, str, Any]] = []
         c = 0
         for topic, stamp, msg in self.it:
             b = topic_base(topic)
@@ -129,14 +129,14 @@ def compare(bag_a: str | Path, bag_b: str | Path, tolerance: float | None = None
     tol = 1e-9 if tolerance is None else float(tolerance)
     sa, sb = _TimeOrdered(Path(bag_a)), _TimeOrdered(Path(bag_b))
     ia, ib = iter(sa), iter(sb)
-    pend: dict[str, tuple[deque, deque]] = {}
+    pend: dict[str, tuple[deque[tuple[int, Any]], deque[tuple[int, Any]]]] = {}
     diffs: dict[str, _Diff] = {}
-    layouts: dict[str, list] = {}
+    layouts: dict[str, list[tuple[str, int]]] = {}
     counts: dict[str, dict[str, int]] = {}
     mismatch: set[str] = set()
     only: set[str] = set()          # fields one run's definitions lack: reported, not compared
 
-    def topic(b: str) -> tuple[deque, deque]:
+    def topic(b: str) -> tuple[deque[tuple[int, Any]], deque[tuple[int, Any]]]:
         if b not in pend:
             pend[b] = (deque(), deque())
             counts[b] = {"matched": 0, "only_a": 0, "only_b": 0}
@@ -171,10 +171,10 @@ def compare(bag_a: str | Path, bag_b: str | Path, tolerance: float | None = None
     nb = next(ib, None)
     while na is not None or nb is not None:
         # advance the run that is behind in time, so the pending queues stay short
-        if nb is None or (na is not None and na[0] <= nb[0]):
+        if na is not None and (nb is None or na[0] <= nb[0]):
             arrive(0, *na)
             na = next(ia, None)
-        else:
+        elif nb is not None:
             arrive(1, *nb)
             nb = next(ib, None)
     for b, (qa, qb) in pend.items():
@@ -195,7 +195,7 @@ def compare(bag_a: str | Path, bag_b: str | Path, tolerance: float | None = None
                          for c in counts.values())
     exceeds = samples_differ or bool(mismatch) or any(s["exceeds"] for s in signals.values())
     worst = sorted(signals.items(), key=lambda kv: -(kv[1]["max_abs"] if absolute else kv[1]["max_rel"]))[:10]
-    return json_safe({
+    out: dict[str, Any] = json_safe({
         "schema": SCHEMA, "bag_a": str(bag_a), "bag_b": str(bag_b),
         "tolerance": tol, "relative": not absolute,
         "exceeds": exceeds, "samples_differ": samples_differ,
@@ -204,4 +204,4 @@ def compare(bag_a: str | Path, bag_b: str | Path, tolerance: float | None = None
         "topics": counts, "signals": signals,
         "worst": [{"signal": k, **v} for k, v in worst if v["max_abs"] > 0],
     })
-
+    return out

@@ -6,7 +6,7 @@ from typing import Any, Mapping
 __all__ = ["format_analysis", "format_comparison"]
 
 
-def _um(v: list | None) -> str:
+def _um(v: list[float | None] | None) -> str:
     return ", ".join("-" if x is None else f"{x * 1e6:.2f}" for x in (v or [])) or "-"
 
 

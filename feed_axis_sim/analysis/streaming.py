@@ -44,7 +44,7 @@ class SeqTracker:
             self.first = self.low = self.high = seq
         elif seq < self.high:
             self.out_of_order += 1
-            self.low = min(self.low, seq)
+            self.low = seq if self.low is None else min(self.low, seq)
         else:
             if seq > self.high + 1:
                 self.gaps += 1
@@ -57,7 +57,7 @@ class SeqTracker:
             self._recent.discard(self._order.popleft())
 
     def result(self, expected: int | None = None) -> dict[str, Any]:
-        span = 0 if self.high is None else self.high - self.low + 1
+        span = 0 if self.high is None or self.low is None else self.high - self.low + 1
         out = {"received": self.received, "first_seq": self.low, "last_seq": self.high,
                "missing": span - self.unique, "gaps": self.gaps, "largest_gap": self.largest_gap,
                "duplicates": self.duplicates, "out_of_order": self.out_of_order,
@@ -121,7 +121,8 @@ class RunningStats:
             return
         x = x.reshape(x.shape[0], -1)
         a, lo, hi, sq = np.abs(x).max(axis=0), x.min(axis=0), x.max(axis=0), (x * x).sum(axis=0)
-        if self.peak is None or self.peak.shape != a.shape:
+        if self.peak is None or self.lo is None or self.hi is None or self.sq is None \
+                or self.peak.shape != a.shape:
             if self.peak is not None:           # a width change: keep the new width
                 self.n = 0
             self.peak, self.lo, self.hi, self.sq = a, lo, hi, sq

@@ -38,7 +38,7 @@ class RecordedRun:
 
     @property
     def parameters(self) -> dict[str, Any]:
-        return load_yaml(self.info.get("feed_axis_sim.parameters", "{}"))
+        return dict(load_yaml(self.info.get("feed_axis_sim.parameters", "{}")) or {})
 
 
 def _custom_data(path: Path) -> dict[str, str]:

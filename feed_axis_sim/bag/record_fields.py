@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import functools
 import typing
 from typing import Any, Iterator
 
@@ -37,14 +36,20 @@ def _kind(hint: Any) -> FieldKind:
     return FieldKind.SCALAR
 
 
-@functools.cache
+_PLANS: dict[type, tuple[tuple[str, FieldKind], ...]] = {}
+
+
 def field_plan(rec_cls: type) -> tuple[tuple[str, FieldKind], ...]:
     """(name, kind) of each field of a record class but ``stamp_ns``, in declaration order.
 
     Cached per class: the conversions run for every message on the nodes' critical path.
     """
-    hints = typing.get_type_hints(rec_cls)          # the annotations resolved (aliases included)
-    return tuple((f.name, _kind(hints[f.name])) for f in dataclasses.fields(rec_cls) if f.name != "stamp_ns")
+    plan = _PLANS.get(rec_cls)
+    if plan is None:
+        hints = typing.get_type_hints(rec_cls)          # the annotations resolved (aliases included)
+        plan = _PLANS[rec_cls] = tuple((f.name, _kind(hints[f.name])) for f in dataclasses.fields(rec_cls)
+                                       if f.name != "stamp_ns")
+    return plan
 
 
 def record_items(rec: Any) -> Iterator[tuple[str, FieldKind, Any]]:

@@ -10,7 +10,7 @@ import os
 import sys
 from functools import lru_cache
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Mapping
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
@@ -40,7 +40,7 @@ def msg_dir() -> Path:
 def typestore() -> Typestore:
     """The Kilted typestore plus feed_axis_msgs."""
     ts = get_typestore(Stores.ROS2_KILTED)
-    types: dict[str, object] = {}
+    types: dict[str, Any] = {}
     for f in sorted(msg_dir().glob("*.msg")):
         types.update(get_types_from_msg(f.read_text(), f"{MSG_PACKAGE}/msg/{f.stem}"))
     ts.register(types)

@@ -178,7 +178,7 @@ class BagWriter:
         """Close the open chunk and push it to the file (``mcap.writer.Writer.flush``)."""
         if self._writer is not None:
             try:
-                self._writer.flush()
+                self._writer.flush()  # type: ignore[no-untyped-call]  # mcap's public API, untyped
             except OSError as err:
                 raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
         self._last_flush = _clock()
@@ -225,7 +225,7 @@ class BagWriter:
             # as rosbag2's MCAP storage does: the bag's metadata also inside the file
             writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
                 meta["rosbag2_bagfile_information"], sort_keys=False)})
-            writer.finish()
+            writer.finish()  # type: ignore[no-untyped-call]  # mcap's public API, untyped
             assert self._stream is not None
             self._stream.close()
             self._stream = None

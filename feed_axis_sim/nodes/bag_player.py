@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import sys
 import time
+from typing import Any
 
 import rclpy
 from rclpy.node import Node
@@ -22,15 +23,18 @@ from feed_axis_sim.nodes.qos import stream_qos
 
 
 def message_class(msgtype: str) -> type:
+    """The generated message class of ``pkg/msg/Name``."""
     pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    cls: type = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    return cls
 
 
 class BagPlayer(Node):
     def __init__(self) -> None:
         super().__init__("bag_player")
-        self.bag = self.declare_parameter("bag", "").value
-        topics = list(self.declare_parameter("topics", [""]).value)
+        self.bag: str = str(self.declare_parameter("bag", "").value)
+        declared: list[Any] = list(self.declare_parameter("topics", [""]).value)
+        topics = [str(t) for t in declared]
         self.rate = float(self.declare_parameter("rate", 1.0).value)
         self.with_clock = bool(self.declare_parameter("clock", False).value)
         self.wait = float(self.declare_parameter("wait", 2.0).value)
@@ -41,8 +45,8 @@ class BagPlayer(Node):
         if self.wait < 0:
             raise BagError(f"parameter 'wait' must be >= 0 s, got {self.wait}")
         types = topic_types(self.bag)
-        self.topics = [t for t in types if not [x for x in topics if x] or t in topics]
-        self.pubs = {t: self.create_publisher(message_class(types[t]), t, stream_qos("lockstep"))
+        self.topics: list[str] = [t for t in types if not [x for x in topics if x] or t in topics]
+        self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, stream_qos("lockstep"))
                      for t in self.topics}
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.with_clock else None
         self.finished = False
@@ -78,7 +82,7 @@ class BagPlayer(Node):
         return self.count
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     try:
         node = BagPlayer()

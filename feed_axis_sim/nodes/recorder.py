@@ -13,6 +13,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import feed_axis_msgs.msg as fam
 
@@ -95,10 +96,11 @@ class Recorder(SuiteNode):
         self.bag.write_cdr(topic, stamp, data)
 
     def check_end(self) -> None:
-        if self._run_end is None or self.finished:
+        bag = self.bag
+        if self._run_end is None or self.finished or bag is None:
             return
-        complete = all(self.bag.counts[t] >= n for t, n in self.expected.items())
-        total = sum(self.bag.counts.values())
+        complete = all(bag.counts[t] >= n for t, n in self.expected.items())
+        total = sum(bag.counts.values())
         now = time.monotonic()
         if total != self._last_total:        # still receiving: DDS repairs lost samples late
             self._last_total, self._last_progress = total, now
@@ -108,10 +110,9 @@ class Recorder(SuiteNode):
         # lockstep: wait while messages still arrive, give up after 5 s without any
         stalled = now - max(self._last_progress, self._run_end) > 5.0
         if complete or self.mode == "realtime" or stalled or waited > 120.0:
-            self.bag.close()
+            bag.close()
             if self.mode == "lockstep" and not complete:
-                missing = {t: n - self.bag.counts[t] for t, n in self.expected.items()
-                           if self.bag.counts[t] < n}
+                missing = {t: n - bag.counts[t] for t, n in self.expected.items() if bag.counts[t] < n}
                 self.get_logger().error(f"bag {self.path} is missing messages: {missing}")
                 self.finish(exit_codes.BAG)
             else:
@@ -120,7 +121,7 @@ class Recorder(SuiteNode):
     def on_run_end(self) -> None:
         pass        # check_end decides, from the message counts
 
-    def node_report(self) -> dict:
+    def node_report(self) -> dict[str, Any]:
         out = super().node_report()
         counts = self.bag.counts if self.bag is not None else {}
         out["messages"] = dict(counts)
@@ -139,7 +140,7 @@ class Recorder(SuiteNode):
         super().destroy_node()
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     return run_node(Recorder, args)
 
 

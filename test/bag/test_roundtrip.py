@@ -144,7 +144,7 @@ def _chunk_bag(tmp_path: Path, compression: str) -> tuple[Path, list[tuple[int, 
 def test_a_cut_file_reads_to_its_last_complete_chunk_and_repairs(tmp_path, compression, where):
     bag, bounds, recs = _chunk_bag(tmp_path, compression)
     data = (bag / "full.mcap").read_bytes()
-    (size0, _), (size2, n2), (size3, _), (size4, n4) = bounds[0], bounds[1], bounds[2], bounds[4]
+    (size0, _), (size2, n2), (size3, _), (_, n4) = bounds[0], bounds[1], bounds[2], bounds[4]
     cut_at, expect = {
         "header": (12, 0),
         "first_chunk": (size0 // 2, 0),

@@ -58,16 +58,13 @@ def test_killed_recorder_leaves_a_bag_that_is_analysed_and_repaired(servo_config
 
 
 def test_an_unwritable_record_directory_is_refused_before_the_run(servo_config_path, tmp_path):
-    d = tmp_path / "ro"
-    d.mkdir()
-    d.chmod(0o500)
-    try:
-        if os.access(d, os.W_OK):
-            pytest.skip("running as a user that can write anywhere (root): use a file as the directory")
-        out = _cli("simulate", str(servo_config_path), "--record", str(d / "x"))
-    finally:
-        d.chmod(0o700)
-    assert out.returncode == 3 and "cannot record to" in out.stderr
+    """A record directory under a regular file cannot be created, whoever runs the test
+    (root writes through any permission bits)."""
+    parent = tmp_path / "a_file"
+    parent.write_text("")
+    out = _cli("simulate", str(servo_config_path), "--record", str(parent / "bags"))
+    assert out.returncode == 3 and "cannot record to" in out.stderr and "Traceback" not in out.stderr
+    assert parent.is_file() and parent.read_text() == ""
 
 
 def test_a_file_in_place_of_the_record_directory_is_refused(servo_config_path, tmp_path):
