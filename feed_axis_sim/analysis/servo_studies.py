@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
+import numpy.typing as npt
 import scipy.linalg
 import scipy.signal
 
@@ -45,6 +46,7 @@ from feed_axis_sim.models.ballscrew_axis import (DOF_NAMES, SPRING_NAMES, BallSc
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, ParameterError, RunConfig
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
+from feed_axis_sim.typing import FloatArray
 
 __all__ = [
     "STUDIES", "TABLE1", "TABLE1_KV_PER_MIN", "LUMPED_SPRINGS", "cost_function",
@@ -80,6 +82,9 @@ TABLE1: tuple[tuple[float, float, float, float, float], ...] = (
 )
 TABLE1_KV_PER_MIN: tuple[float, ...] = tuple(r[0] for r in TABLE1)
 
+#: a column of a results table: a sequence or an array of floats
+Column = Sequence[float] | np.ndarray
+
 #: the five lumped springs of eqs. (3), (5), (9), (12), (14) (Fig. 9 order)
 LUMPED_SPRINGS = ("k12T", "k23T", "k0A", "k12A", "k23A")
 
@@ -89,7 +94,7 @@ FRF_AMPLITUDE_M = 1.0e-5
 
 # --- eq. (22) --------------------------------------------------------------------------------
 
-def cost_function(err: Sequence[float], ener: Sequence[float], tau: Sequence[float]) -> np.ndarray:
+def cost_function(err: Column, ener: Column, tau: Column) -> FloatArray:
     """Cost C(kv) of eq. (22) over one table of results.
 
     C = err / err_max - ener_min / ener - τ_min / τ, with the extremes taken over the
@@ -110,7 +115,8 @@ def cost_function(err: Sequence[float], ener: Sequence[float], tau: Sequence[flo
         C per row [-].
     """
     e, E, t = (np.asarray(v, dtype=float) for v in (err, ener, tau))
-    return e / e.max() - E.min() / E - t.min() / t
+    c: FloatArray = e / e.max() - E.min() / E - t.min() / t
+    return c
 
 
 # --- R closed loops (the batch schedule's order, the one plant and controller) ---------------------
@@ -192,10 +198,12 @@ class ClosedLoopRun:
         else:
             raise ValueError(f"unknown energy reading '{reading}': electrical, mechanical")
         if n_ticks is None:
-            return dE.sum(axis=0)
+            total: FloatArray = dE.sum(axis=0)
+            return total
         n = np.broadcast_to(np.asarray(n_ticks, dtype=np.int64), (self.V.shape[1],))
         cum = np.concatenate([np.zeros((1, dE.shape[1])), np.cumsum(dE, axis=0)])
-        return cum[np.minimum(n, N) * sub, np.arange(dE.shape[1])]
+        counted: FloatArray = cum[np.minimum(n, N) * sub, np.arange(dE.shape[1])]
+        return counted
 
     def response_time(self, t_start: float | np.ndarray, x_from: float | np.ndarray,
                       x_to: float | np.ndarray, fraction: float | np.ndarray = 0.99) -> np.ndarray:
@@ -226,13 +234,15 @@ class ClosedLoopRun:
         w = np.clip(u - j, 0.0, 1.0)
         cols = np.arange(R)
         x3 = (1.0 - w) * self.x3_fine[j, cols] + w * self.x3_fine[j + 1, cols]
-        return np.asarray(x_set, dtype=float) - x3
+        err: FloatArray = np.asarray(x_set, dtype=float) - x3
+        return err
 
     def slide_error(self, k: int | np.ndarray, x_set: float | np.ndarray) -> np.ndarray:
         """x_set - x3 per row [m] at control tick ``k`` (per row), > 0: the slide lags."""
         R = self.x.shape[1]
         kk = np.broadcast_to(np.asarray(k, dtype=np.int64), (R,))
-        return np.asarray(x_set, dtype=float) - self.x[np.minimum(kk, self.x.shape[0] - 1), np.arange(R), 5]
+        err: FloatArray = np.asarray(x_set, dtype=float) - self.x[np.minimum(kk, self.x.shape[0] - 1), np.arange(R), 5]
+        return err
 
 
 def cycle_setpoints(machine: ServoAxisMachine, N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -312,7 +322,7 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
         xs[k] = X.T
         I, V, sat[k] = cascade_update(law, I, xr[k], vr[k], plant.measured_positions(X), X[6])
         Vs[k] = V
-        X, _, fine[k * sub + 1:(k + 1) * sub + 1] = plant.advance(X, V[None, :], h, sub, trace=(5, 12))
+        X, _, fine[k * sub + 1:(k + 1) * sub + 1] = plant.advance_traced(X, V[None, :], h, sub, (5, 12))
     y = plant.measured_positions(xs.transpose(0, 2, 1))
     return ClosedLoopRun(T, h, xs, Vs, xr, vr, y, sat, fine[:, 0], fine[:, 1], time.perf_counter() - t0,
                          time.process_time() - c0, t_setup)
@@ -324,7 +334,9 @@ def _servo_machine(cfg: RunConfig) -> ServoAxisMachine:
     k over period k)."""
     if cfg.machine != "servo_axis":
         raise ParameterError("machine", f"the servo-* studies are for a servo_axis file, this one is {cfg.machine}")
-    return build_machine(dataclasses.replace(cfg, rates=dataclasses.replace(cfg.rates, command_delay_ticks=0)))
+    machine = build_machine(dataclasses.replace(cfg, rates=dataclasses.replace(cfg.rates, command_delay_ticks=0)))
+    assert isinstance(machine, ServoAxisMachine)        # the registry's servo_axis
+    return machine
 
 
 # --- servo-modal ----------------------------------------------------------------------------------
@@ -489,6 +501,7 @@ def analytic_closed_loop_frf(machine: ServoAxisMachine, freq_hz: np.ndarray, x2:
     b_e[:13] = g.k_p * Gam
     b_e[13] = T
     z = np.exp(1j * 2 * np.pi * np.asarray(freq_hz) * T)
+    v_over_r: np.ndarray
     if velocity == "difference":
         v_over_r = (1.0 - 1.0 / z) / T
     else:
@@ -627,8 +640,13 @@ def study_frf(cfg: RunConfig, plot_dir: str | None = None, *, realisations: int 
     f, H, coh, H3, coh3 = f[sel], H[sel], coh[sel], H3[sel], coh3[sel]
     an = analytic_closed_loop_frf(machine, f, x_mid)
     Ha, Ha3 = an["measured"], an["slide"]
-    db = lambda c: 20.0 * np.log10(np.abs(c))                       # noqa: E731
-    ph = lambda c: np.degrees(np.unwrap(np.angle(c)))                # noqa: E731
+    def db(c: npt.NDArray[np.complex128]) -> FloatArray:
+        out: FloatArray = 20.0 * np.log10(np.abs(c))
+        return out
+
+    def ph(c: npt.NDArray[np.complex128]) -> FloatArray:
+        out: FloatArray = np.degrees(np.unwrap(np.angle(c)))
+        return out
     mag_a = db(Ha)
     below = np.nonzero(mag_a < -3.0)[0]
     f1 = modal_analysis(machine.params.plant).first_hz
@@ -755,14 +773,15 @@ def study_kv_sweep(cfg: RunConfig, plot_dir: str | None = None) -> dict[str, Any
 
 # --- plots (matplotlib Agg) -------------------------------------------------------------------------
 
-def _figure(nrows: int = 1, ncols: int = 1, **kw: Any):
+def _figure(nrows: int = 1, ncols: int = 1, **kw: Any) -> Any:
+    """(figure, axes) of a matplotlib Agg grid."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt.subplots(nrows, ncols, **kw)
 
 
-def _save(fig, path: str) -> str:
+def _save(fig: Any, path: str) -> str:
     import matplotlib.pyplot as plt
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     fig.tight_layout()
@@ -771,7 +790,7 @@ def _save(fig, path: str) -> str:
     return path
 
 
-def plot_modal(res: dict[str, Any], path: str):
+def plot_modal(res: dict[str, Any], path: str) -> str:
     """Fig. 9 (bar chart of the first modal deformations) beside the first mode shape."""
     fig, (a, b) = _figure(1, 2, figsize=(10, 4))
     labels = [r"$\Delta^T_{12}$", r"$\Delta^T_{23}$", r"$\Delta^A_0$", r"$\Delta^A_{12}$", r"$\Delta^A_{23}$"]
@@ -789,7 +808,7 @@ def plot_modal(res: dict[str, Any], path: str):
     return _save(fig, path)
 
 
-def plot_support_stiffness(res: dict[str, Any], path: str):
+def plot_support_stiffness(res: dict[str, Any], path: str) -> str:
     """Fig. 10 (f1 vs k0A) and the same sweep for the other springs and parameters."""
     fig, (a, b, c) = _figure(1, 3, figsize=(15, 4.2))
     k0 = [r for r in res["rows"] if r["parameter"] == "k0A"]
@@ -804,7 +823,8 @@ def plot_support_stiffness(res: dict[str, Any], path: str):
     return _save(fig, path)
 
 
-def _plot_sweeps(ax, rows: list[dict[str, Any]], names, xlabel: str, title: str, legend_size: int) -> None:
+def _plot_sweeps(ax: Any, rows: list[dict[str, Any]], names: Sequence[str], xlabel: str, title: str,
+                 legend_size: int) -> None:
     """f1 over the scale of each parameter in ``names``, one line each."""
     for name in names:
         rr = [r for r in rows if r["parameter"] == name]
@@ -815,7 +835,7 @@ def _plot_sweeps(ax, rows: list[dict[str, Any]], names, xlabel: str, title: str,
     ax.legend(fontsize=legend_size)
 
 
-def plot_frf(res: dict[str, Any], path: str):
+def plot_frf(res: dict[str, Any], path: str) -> str:
     """Fig. 7: magnitude and phase of the measured-in-simulation FRF over the analytic one,
     and the coherence."""
     fig, (a, b, c) = _figure(3, 1, figsize=(8, 9), sharex=True)
@@ -838,7 +858,7 @@ def plot_frf(res: dict[str, Any], path: str):
     return _save(fig, path)
 
 
-def plot_kv_sweep(res: dict[str, Any], path: str):
+def plot_kv_sweep(res: dict[str, Any], path: str) -> str:
     """Fig. 11 (energy, error, τ vs kv) and C(kv), this model beside Table 1."""
     fig, axes = _figure(2, 2, figsize=(11, 7), sharex=True)
     kv = [r["kv_per_min"] for r in res["rows"]]
@@ -866,7 +886,7 @@ def plot_kv_sweep(res: dict[str, Any], path: str):
 
 
 #: name -> study(cfg, plot_dir) -> JSON-able dict
-STUDIES: dict[str, Callable[[RunConfig, str | None], dict]] = {
+STUDIES: dict[str, Callable[[RunConfig, str | None], dict[str, Any]]] = {
     "servo-modal": study_modal,
     "servo-support-stiffness": study_support_stiffness,
     "servo-frf": study_frf,

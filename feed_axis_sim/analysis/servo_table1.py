@@ -120,7 +120,7 @@ class Unknowns:
         return np.array([math.log(getattr(self, n)) if n in self.LOG else float(getattr(self, n))
                          for n in self.fitted()])
 
-    def with_vector(self, z: Sequence[float]) -> "Unknowns":
+    def with_vector(self, z: Sequence[float] | np.ndarray) -> "Unknowns":
         """The unknowns at fit coordinates ``z`` (the same :meth:`fitted` set as this one)."""
         kw = {n: math.exp(float(v)) if n in self.LOG else float(v) for n, v in zip(self.fitted(), z)}
         return dataclasses.replace(self, **kw)
@@ -238,16 +238,16 @@ def evaluate(cfg: RunConfig, candidates: Sequence[Unknowns], kv_per_min: Sequenc
         k_dw += [int(round((t0 + dur + m.params.setpoint.dwell) * fs)) - 1] * nk
     run = run_closed_loop_many(base, np.tile(kv, len(candidates)), np.hstack(X), np.hstack(V), k_FF=kff,
                                k_p=kp, k_i=ki)
-    xf, xt = np.array(x_from), np.array(x_to)
+    xf_rows, xt_rows = np.array(x_from), np.array(x_to)
     tm = np.array(t_move) if readings.tau_from == "move_start" else np.zeros(len(t_move))
-    tau_travel = run.response_time(tm, xf, xt)
+    tau_travel = run.response_time(tm, xf_rows, xt_rows)
     # "99 % of its end": the end-of-stroke coordinate counted from the start of the stroke
     stroke0 = base.params.limits.travel_min
-    frac = (stroke0 + 0.99 * (xt - stroke0) - xf) / (xt - xf)
-    tau_end = run.response_time(tm, xf, xt, frac)
-    tau_move = run.response_time(np.array(t_move), xf, xt)
-    err_arr = run.slide_error_at(np.array(t_arr), xt)
-    err_dw = run.slide_error(np.array(k_dw), xt)
+    frac = (stroke0 + 0.99 * (xt_rows - stroke0) - xf_rows) / (xt_rows - xf_rows)
+    tau_end = run.response_time(tm, xf_rows, xt_rows, frac)
+    tau_move = run.response_time(np.array(t_move), xf_rows, xt_rows)
+    err_arr = run.slide_error_at(np.array(t_arr), xt_rows)
+    err_dw = run.slide_error(np.array(k_dw), xt_rows)
     e_el = run.motoring_energy(np.array(n_cyc), "electrical")
     e_me = run.motoring_energy(np.array(n_cyc), "mechanical")
     tau = {"travel": tau_travel, "end": tau_end}[readings.tau_target]

@@ -376,9 +376,7 @@ class BallScrewAxis:
         """Advance by h with V_a held: ETD2RK, exact for the linear part (shapes as :meth:`advance`)."""
         return self.advance(x, u, h, 1)[0]
 
-    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int,
-                trace: tuple[int, ...] = ()) -> tuple[FloatArray, FloatArray] | tuple[FloatArray, FloatArray,
-                                                                                      FloatArray]:
+    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
         """n ETD2RK steps of h with V_a held: the plant's one update, for one axis or R rows.
 
         Parameters
@@ -391,8 +389,6 @@ class BallScrewAxis:
             Plant step [s].
         n : int
             Number of steps (one control period of the plant stage: ``plant_substeps``).
-        trace : tuple of int
-            State indices to sample after every step (e.g. (5, 12): slide and current).
 
         Returns
         -------
@@ -401,13 +397,18 @@ class BallScrewAxis:
         energy : ndarray, shape of ``u``
             Motoring energy over the steps [J]: the integral of max(V i, 0), trapezoidal at
             the plant step (regenerated energy is dissipated, as the paper counts it).
-        samples : ndarray, shape (n, len(trace), R)
-            Only with ``trace``: the traced state components after each step.
 
         The arithmetic is :func:`_etd2_rows` (compiled, a loop over the rows, each row's
         steps in the same order whatever R is, so a row of R equals the R = 1 run); it
         returns to fill the matrices of a grid node that the nut reaches for the first time.
         """
+        x_new, energy, _ = self.advance_traced(x, u, h, n, ())
+        return x_new, energy
+
+    def advance_traced(self, x: FloatArray, u: FloatArray, h: float, n: int, trace: tuple[int, ...]
+                       ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`advance`, and the state components ``trace`` (e.g. (5, 12): slide and current)
+        after every step, shape (n, len(trace), R)."""
         rows = x.ndim == 2
         X = np.array(x if rows else x[:, None], dtype=np.float64, order="C")
         V = np.ascontiguousarray(np.asarray(u, dtype=np.float64).reshape(-1))
@@ -431,8 +432,9 @@ class BallScrewAxis:
                     f"current {X[12, r]:.3g} A: lower the velocity-loop gains (k_p, k_i) or kv, or shorten "
                     "the plant step")
             break
-        out = (X, energy[None, :]) if rows else (X[:, 0], energy)
-        return (*out, samples) if trace else out
+        if rows:
+            return X, energy[None, :], samples
+        return X[:, 0], energy, samples
 
     # --- outputs ---------------------------------------------------------------------------------
     def measured_position(self, x: FloatArray) -> float:

@@ -4,15 +4,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeController
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
-from feed_axis_sim.sim.recorded_setpoints import own_or_recorded
+from feed_axis_sim.models.base import Plant
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
+
+if TYPE_CHECKING:     # the plant's module is imported when a gantry is built, not with the registry
+    from feed_axis_sim.models.gantry_plant import GantryPlant
 
 __all__ = ["GantryControllerStage", "GantryMachine", "GantryMonitorStage", "GantrySetpointParams",
            "GantrySetpointStage"]
@@ -62,7 +67,9 @@ class GantryControllerStage:
         self.events: dict[str, int] = {}
 
     def update(self, sp: SetpointSample, st: StateSample) -> CommandSample:
-        V, fe, sat = [], [], False
+        V: list[float] = []
+        fe: list[float] = []
+        sat = False
         for j, c in enumerate(self.ctrls):
             x_ref, v_ref = sp.position[j], sp.velocity[j]
             if math.isfinite(x_ref) and math.isfinite(v_ref) and math.isfinite(sp.acceleration[j]):
@@ -70,7 +77,8 @@ class GantryControllerStage:
             else:       # the setpoint guard's policy: reject, hold the last valid position, v = 0
                 event = "setpoint not finite: rejected, last valid position held"
                 self.events[event] = self.events.get(event, 0) + 1
-                x_ref = self.held[j] if self.held[j] is not None else float(st.axis_position[j])
+                held = self.held[j]
+                x_ref = held if held is not None else float(st.axis_position[j])
                 v_ref = 0.0
             x_meas = float(st.axis_position[j])
             if self.speed_commands:
@@ -87,7 +95,7 @@ class GantryControllerStage:
         self.saturations += sat
         return CommandSample(st.stamp_ns, st.seq, ("V_x", "V_y", "V_z"), tuple(V), sat, 0, tuple(fe))
 
-    def report(self) -> dict:
+    def report(self) -> dict[str, Any]:
         return {"saturated_ticks": self.saturations, **self.events}
 
 
@@ -95,7 +103,7 @@ class GantryMonitorStage:
     """The TCP from the elastic DOFs and lever arms against the nominal TCP of the setpoints,
     split into the axes' following error and the structure's deformation."""
 
-    def __init__(self, monitor: DeviationMonitor, plant) -> None:
+    def __init__(self, monitor: DeviationMonitor, plant: GantryPlant) -> None:
         self.monitor, self.plant = monitor, plant
 
     def set_params(self, params: MonitorParams) -> None:
@@ -134,17 +142,17 @@ class GantryMachine:
         self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
         self.duration = cfg.duration if cfg.duration > 0 else 2.5   # the paper's motion ends at 2.0 s
         if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = self.setpoint_stage().duration
-        self._plant = None
+            self.duration = recorded_stage(self).duration
+        self._plant: GantryPlant | None = None
 
     @property
-    def plant_model(self):
+    def plant_model(self) -> GantryPlant:
         if self._plant is None:
             from feed_axis_sim.models.gantry_plant import GantryPlant
             self._plant = GantryPlant(self.plant_params, self.drives)
         return self._plant
 
-    def setpoint_stage(self) -> GantrySetpointStage:
+    def setpoint_stage(self) -> GantrySetpointStage | RecordedSetpointStage:
         return own_or_recorded(self, lambda: GantrySetpointStage(self.setpoint, self.cfg.rates.setpoint_hz))
 
     def voltage_limits(self) -> tuple[float, ...]:
@@ -164,7 +172,8 @@ class GantryMachine:
             drive = DriveVelocityLoops([CascadeController(a.controller, a.h, 1.0 / r.drive_velocity_loop_hz, a.R,
                                                           a.k_e, a.i_max)
                                         for a in (self.drives.x, self.drives.y, self.drives.z)], r.velocity_periods)
-        return PlantStage(self.plant_model, r.plant_substeps, r.plant_step, self.name, drive)
+        # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
+        return PlantStage(cast(Plant, self.plant_model), r.plant_substeps, r.plant_step, self.name, drive)
 
     def monitor_stage(self) -> GantryMonitorStage:
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)

@@ -190,7 +190,7 @@ def test_rows_advance_as_the_one_axis_does(params):
     X[6:9] = np.array([50.0, 400.0, 50.0, 0.05])        # 400 rad/s: 0.1 mm to the next node, 0.64 mm/ms
     X[10:12] = X[6] * plant.h_screw
     U = np.array([[10.0, -20.0, 50.0, 0.0]])
-    got, energy, samples = plant.advance(X, U, 1e-4, 10, trace=(4, 12))
+    got, energy, samples = plant.advance_traced(X, U, 1e-4, 10, (4, 12))
     assert got.shape == (13, 4) and energy.shape == (1, 4) and samples.shape == (10, 2, 4)
     assert int(round(got[4, 1] / plant.grid_step)) != int(round(X[4, 1] / plant.grid_step))
     for r in range(4):
