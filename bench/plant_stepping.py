@@ -13,7 +13,9 @@ reference cycle to
 * a reference: LSODA (servo: with the analytic Jacobian) at rtol 1e-10.
 
 Error: max over the control samples of |load position - reference| relative to the
-reference's travel in the window. Also the floor of one state-size matrix-vector product.
+reference's travel in the window. Also the floor of one state-size matrix-vector product,
+and for the servo axis the cost per row-step of R = 20 rows in one call (the kv sweep's
+batch, through the same update) against the one axis's step.
 
     .venv/bin/python bench/plant_stepping.py [--machine servo_axis|stepper_stage] [--smoke]
 """
@@ -126,6 +128,22 @@ def bench_machine(machine_name: str, smoke: bool) -> None:
              note=f"  [own error {err_own:.2e}; baseline {best[1]} rtol {best[2]:.0e} error {best[3]:.2e}]")
     line(f"plant_{machine_name}_step", t_own / n_steps * 1e6, "us", matvec * 1e6,
          note=f"  [baseline: one {n}x{n} numpy matvec]")
+    if machine_name == "servo_axis":
+        rows = 20
+        X = np.repeat(x0[:, None], rows, axis=1)
+        Us = [np.repeat(u[:, None], rows, axis=1) for u in U]
+
+        def own_rows() -> None:
+            Xr = X
+            for u in Us:
+                Xr = plant.advance(Xr, u, stage.h, stage.substeps)[0]
+
+        own_rows()
+        t_start = time.perf_counter()
+        own_rows()
+        t_rows = time.perf_counter() - t_start
+        line(f"plant_{machine_name}_row_step_R{rows}", t_rows / (n_steps * rows) * 1e6, "us",
+             t_own / n_steps * 1e6, note=f"  [{rows} rows per call; baseline: the one axis's step, R = 1]")
 
 
 def main() -> None:
