@@ -66,7 +66,7 @@ def _duration(text: str) -> float:
         raise ValueError(f"launch argument duration:={text!r} is not a number of seconds") from None
 
 
-def suite_processes(context: Any) -> list:
+def suite_processes(context: Any) -> list[Any]:
     """OpaqueFunction: the node processes the evaluated launch arguments ask for."""
     from launch_ros.actions import Node
     from launch_ros.parameter_descriptions import ParameterValue
@@ -98,7 +98,7 @@ def _realtime_profile(arg: dict[str, str]) -> list[str]:
     return [str(profile)] if profile is not None else []
 
 
-def gain_warning(context: Any) -> list:
+def gain_warning(context: Any) -> list[Any]:
     """OpaqueFunction: in realtime, the launcher's warning when the servo axis's velocity loop
     has no margin for a command one period late."""
     from launch.actions import LogInfo
@@ -127,9 +127,10 @@ def on_node_exit(event: Any, context: Any) -> None:
         raise NodeFailed(f"{event.process_name} exited with code {event.returncode}: the launch is stopped")
 
 
-def suite_launch_description(config_file: str):
+def suite_launch_description(config_file: str) -> Any:
     """The launch description of one machine (``config_file``: its file in config/)."""
-    from launch import LaunchDescription
+    # ROS's launch, where installed; the type checker sees the repository's launch/ folder
+    from launch import LaunchDescription  # type: ignore[attr-defined]
     from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler
     from launch.event_handlers import OnProcessExit
 

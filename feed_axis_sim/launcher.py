@@ -7,6 +7,7 @@ the processes, stops the run when one dies, and reports.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import signal
@@ -63,8 +64,8 @@ class LaunchResult:
     startup_s: float
     bag: str | None
     exit_codes: dict[str, int] = field(default_factory=dict)
-    loop: dict | None = None
-    nodes: dict[str, dict] = field(default_factory=dict)   # each node's own report (cpu, loop, ...)
+    loop: dict[str, Any] | None = None
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)   # each node's own report (cpu, loop, ...)
 
 
 def ros_environment(domain_id: int | None = None) -> dict[str, str]:
@@ -109,7 +110,7 @@ def _proc_state(pid: int) -> str:
         return "?"
 
 
-def _stall_message(procs: dict[str, subprocess.Popen], status: dict, age: float) -> str:
+def _stall_message(procs: dict[str, subprocess.Popen[bytes]], status: dict[str, Any], age: float) -> str:
     k = status.get("ticks", 0)
     stopped = [n for n, p in procs.items() if _proc_state(p.pid) == "T"]
     who = (f"node '{stopped[0]}' is stopped (SIGSTOP)" if stopped else
@@ -119,7 +120,7 @@ def _stall_message(procs: dict[str, subprocess.Popen], status: dict, age: float)
 
 
 def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | None = None, run_name: str | None = None,
-           namespace: str = "", progress: Callable[[dict], None] | None = None,
+           namespace: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
            timeout: float | None = None, use_sim_time: bool = False,
            overrides: Sequence[tuple[str, Any]] = (), container: bool = False) -> LaunchResult:
     """Start the suite's nodes on ``param_files`` (each applied over the ones before, as
@@ -153,7 +154,7 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
     if namespace:
         base += ["-r", f"__ns:={namespace if namespace.startswith('/') else '/' + namespace}"]
     env = ros_environment()
-    procs: dict[str, subprocess.Popen] = {}
+    procs: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
     for n in ([CONTAINER] if container else nodes):
         logs[n] = workdir / f"{n}.log"
@@ -161,7 +162,7 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
             nice = 10 if cfg.clock_mode == "lockstep" and n in OFF_CRITICAL_PATH else 0
             procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base],
                                         stdout=log, stderr=subprocess.STDOUT, env=env,
-                                        preexec_fn=lambda v=nice: _child_setup(v))
+                                        preexec_fn=functools.partial(_child_setup, nice))
 
     def stop_all(sig: int = signal.SIGINT, grace: float = 3.0) -> None:
         for p in procs.values():
@@ -175,16 +176,16 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
                 p.kill()
                 p.wait()
 
-    status: dict = {}
+    status: dict[str, Any] = {}
 
-    def on_term(signum, frame):          # SIGTERM: stop the nodes as for Ctrl-C
+    def on_term(signum: int, frame: Any) -> None:       # SIGTERM: stop the nodes as for Ctrl-C
         raise KeyboardInterrupt
 
     old_term = signal.signal(signal.SIGTERM, on_term)
     reported: dict[str, float] = {}           # node -> when its report was first seen
     hung: dict[str, int] = {}                  # node -> reported exit code, killed in teardown
 
-    def reaped_in_teardown(n: str, p: subprocess.Popen) -> int | None:
+    def reaped_in_teardown(n: str, p: subprocess.Popen[bytes]) -> int | None:
         report = Path(f"{status_file}.{n}.json")
         if p.poll() is not None or not report.exists():
             return None

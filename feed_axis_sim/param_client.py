@@ -24,7 +24,7 @@ def _session(node_name: str, timeout: float) -> Iterator[Callable[[str, Any, typ
         name = node_name if node_name.startswith("/") else "/" + node_name
 
         def call(service: str, request: Any, srv_type: type) -> Any:
-            client = node.create_client(srv_type, f"{name}/{service}")
+            client: Any = node.create_client(srv_type, f"{name}/{service}")
             if not client.wait_for_service(timeout_sec=timeout):
                 raise TimeoutError(f"node '{name}' is not running (no {service} service)")
             future = client.call_async(request)
@@ -37,7 +37,7 @@ def _session(node_name: str, timeout: float) -> Iterator[Callable[[str, Any, typ
         rclpy.shutdown()
 
 
-def _to_parameter_value(value: Any):
+def _to_parameter_value(value: Any) -> Any:
     from rcl_interfaces.msg import ParameterType, ParameterValue
     v = ParameterValue()
     if isinstance(value, bool):

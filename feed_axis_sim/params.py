@@ -94,17 +94,20 @@ def spec(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "",
     if default is dataclasses.MISSING:
         return field(metadata={"spec": meta})
     if isinstance(default, (list, dict)):
-        return field(default_factory=lambda d=default: type(d)(d), metadata={"spec": meta})
+        container: list[Any] | dict[Any, Any] = default
+        return field(default_factory=lambda: type(container)(container), metadata={"spec": meta})
     return field(default=default, metadata={"spec": meta})
 
 
-def field_spec(f: dataclasses.Field) -> Spec:
-    return f.metadata.get("spec", Spec())
+def field_spec(f: dataclasses.Field[Any]) -> Spec:
+    """The parameter metadata of a dataclass field (a default Spec where it has none)."""
+    spec: Spec = f.metadata.get("spec", Spec())
+    return spec
 
 
 # --- YAML ----------------------------------------------------------------------------------
 
-class _Loader(yaml.SafeLoader):
+class _Loader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no type stubs here
     """SafeLoader that reads floats the way rcl's parser (and YAML 1.2) does."""
 
 
@@ -136,12 +139,13 @@ def _bool(loader: yaml.SafeLoader, node: yaml.Node) -> bool:
 _Loader.add_constructor("tag:yaml.org,2002:bool", _bool)
 
 
-def _mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+def _mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
     # keys are parameter names for rcl: `y:` stays the string "y"
     for key_node, _ in node.value:
         if isinstance(key_node, yaml.ScalarNode) and key_node.tag == "tag:yaml.org,2002:bool":
             key_node.tag = "tag:yaml.org,2002:str"
-    return loader.construct_mapping(node)
+    mapping: dict[Any, Any] = loader.construct_mapping(node)
+    return mapping
 
 
 _Loader.add_constructor("tag:yaml.org,2002:map", _mapping)
@@ -175,7 +179,8 @@ def load_parameter_file(path: str | Path) -> dict[str, Any]:
         section = next(iter(data.values()))
     if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
         raise ParameterError("", f"{p}: the node section has no 'ros__parameters' mapping")
-    return section["ros__parameters"]
+    params: dict[str, Any] = section["ros__parameters"]
+    return params
 
 
 # --- nested <-> dotted -----------------------------------------------------------------------
@@ -234,7 +239,7 @@ def _convert(name: str, tp: Any, v: Any, s: Spec) -> Any:
     if dataclasses.is_dataclass(tp):
         if not isinstance(v, Mapping):
             raise ParameterError(name, f"expected a mapping of parameters, got {v!r}")
-        return build(tp, v, name + ".")
+        return build(typing.cast(type, tp), v, name + ".")
     if tp is float:
         return _check_number(name, v, s, want_int=False)
     if tp is int:
@@ -328,7 +333,7 @@ def parameter_schema(cls: type, prefix: str = "") -> dict[str, SchemaEntry]:
         if typing.get_origin(tp) is typing.Union or str(typing.get_origin(tp)) == "types.UnionType":
             tp = next(a for a in typing.get_args(tp) if a is not type(None))   # as _convert reads it
         if dataclasses.is_dataclass(tp):
-            out.update(parameter_schema(tp, f"{prefix}{f.name}."))
+            out.update(parameter_schema(typing.cast(type, tp), f"{prefix}{f.name}."))
         elif f.init and "spec" in f.metadata:
             out[f"{prefix}{f.name}"] = SchemaEntry(tp, field_spec(f))
     return out

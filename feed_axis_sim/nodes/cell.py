@@ -10,15 +10,16 @@ name a subset of the joints (the others keep their current setpoint) in any orde
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from feed_axis_msgs.action import MoveAxes
 from feed_axis_msgs.msg import DriveCommand, TcpDeviation
 from feed_axis_msgs.srv import RunControl
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
@@ -27,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory
 from feed_axis_sim.control.trajectory import MoveLimits, SetpointMux, TrajectoryError, plan_trajectory
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
+from feed_axis_sim.typing import FloatArray
 
 #: the streams the cell watches: best effort, latest values
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -45,7 +47,8 @@ def _positive_length(value: Any) -> str | None:
 
 
 def to_seconds(stamp_or_duration: Any) -> float:
-    return stamp_or_duration.sec + stamp_or_duration.nanosec * 1e-9
+    """[s] A builtin_interfaces Time or Duration."""
+    return float(stamp_or_duration.sec + stamp_or_duration.nanosec * 1e-9)
 
 
 def machine_limits(machine: Any, n_axes: int) -> MoveLimits:
@@ -80,7 +83,8 @@ def joint_index(names: Sequence[str], joint_names: Sequence[str], axis_names: Se
     return idx
 
 
-def trajectory_arrays(msg: Any, joint_names: Sequence[str], current: np.ndarray):
+def trajectory_arrays(msg: Any, joint_names: Sequence[str], current: FloatArray
+                      ) -> tuple[FloatArray, FloatArray, FloatArray | None, FloatArray | None]:
     """(times from start [s], positions (n, m), velocities or None, accelerations or None) of a
     trajectory_msgs/JointTrajectory over all m axes; axes it does not name hold ``current``
     (velocity and acceleration 0)."""
@@ -103,14 +107,14 @@ def trajectory_arrays(msg: Any, joint_names: Sequence[str], current: np.ndarray)
             raise TrajectoryError(f"point {n}: accelerations must be given for every joint of every point or none")
         T[n] = to_seconds(p.time_from_start)
         P[n, idx] = np.asarray(p.positions, float)
-        if has_v:
+        if V is not None:
             V[n, idx] = np.asarray(p.velocities, float)
-        if has_a:
+        if A is not None:
             A[n, idx] = np.asarray(p.accelerations, float)
     return T, P, V, A
 
 
-def command_positions(msg: Any, joint_names: Sequence[str], current: np.ndarray) -> np.ndarray:
+def command_positions(msg: Any, joint_names: Sequence[str], current: FloatArray) -> FloatArray:
     """Positions of a sensor_msgs/JointState command over all axes (unnamed ones keep ``current``)."""
     idx = joint_index(list(msg.name), joint_names)
     if len(msg.position) != len(idx):
@@ -125,21 +129,24 @@ def command_positions(msg: Any, joint_names: Sequence[str], current: np.ndarray)
 
 @dataclass
 class _Goal:
-    handle: object
-    future: object
+    """A move_axes goal while it runs: rclpy's goal handle, the future its execute awaits,
+    its start [s of the generator's clock], axes, target [m] and the peaks so far [m]."""
+
+    handle: Any
+    future: Future[tuple[str, Any]]
     t0: float
-    idx: list
-    target: np.ndarray
+    idx: list[int]
+    target: FloatArray
     t_arrived: float | None = None
-    peak_tcp: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    peak_fe: np.ndarray | None = None
+    peak_tcp: FloatArray = field(default_factory=lambda: np.zeros(3))
+    peak_fe: FloatArray | None = None
 
 
 class CellInterfaces:
     """The cell inputs of a realtime setpoint generator ``node`` (a SetpointGenerator): it asks
     :meth:`sample` for every setpoint and calls :meth:`start` when its run starts."""
 
-    def __init__(self, node) -> None:
+    def __init__(self, node: Any) -> None:
         self.node, self.MoveAxes = node, MoveAxes
         self.hz = node.rates.setpoint_hz
         self.period_ns = 1_000_000_000 // self.hz
@@ -155,10 +162,10 @@ class CellInterfaces:
         self.mux = SetpointMux(self._cycle_at, np.array(s0.position), lim,
                                cycle.moves() if cycle is not None else None, np.array(s0.position))
         self.goal: _Goal | None = None
-        self.state = None                             # latest (stamp_ns, axis_position)
+        self.state: tuple[int, FloatArray] | None = None      # latest (stamp_ns, axis_position)
         self.fe = np.zeros(len(self.axes))
         self.drive_state = 0                          # 0 following, 1 alarm (the controller's run_status)
-        self._cmd_sub = None                          # the command stream, while a goal runs
+        self._cmd_sub: Any = None                     # the command stream, while a goal runs
         self.n_trajectories = self.n_commands = self.n_goals = 0
         self.refused = 0
         node.create_subscription(JointTrajectory, "joint_trajectory", self.on_trajectory, 10)
@@ -170,14 +177,14 @@ class CellInterfaces:
         node.enable_runtime_node_parameter("position_tolerance", _positive_length, self.set_tolerance)
 
     # --- the stream ---------------------------------------------------------------------------
-    def _cycle_at(self, tc: float):
+    def _cycle_at(self, tc: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         s = self.node.stage.sample(max(0, int(round(tc * self.hz))))
         return np.array(s.position), np.array(s.velocity), np.array(s.acceleration)
 
     def sample(self, j: int) -> SetpointSample:
         mux = self.mux
         if mux.source == "cycle" and mux.cycle_offset == 0.0:
-            sp = self.node.stage.sample(j)             # the configured cycle, untouched
+            sp: SetpointSample = self.node.stage.sample(j)      # the configured cycle, untouched
             mux.last = (np.array(sp.position), np.array(sp.velocity), np.array(sp.acceleration))
         else:
             x, v, a = mux.sample(j / self.hz)
@@ -222,7 +229,7 @@ class CellInterfaces:
     #: why an input is refused while the drive is in alarm (move_axes, joint_trajectory, commands, START)
     IN_ALARM = "the drive is in alarm (see /diagnostics): run_control RESET first"
 
-    def on_trajectory(self, msg) -> None:
+    def on_trajectory(self, msg: Any) -> None:
         node = self.node
         if not node.running:
             return self.refuse("joint_trajectory", "the run has not started")
@@ -246,7 +253,7 @@ class CellInterfaces:
         node.get_logger().info(f"joint_trajectory of {len(T)} points to {P[-1].tolist()} "
                                f"(ends at t = {T_abs[-1]:.3f} s): {status}")
 
-    def on_command(self, msg) -> None:
+    def on_command(self, msg: Any) -> None:
         node = self.node
         if not node.running:
             return self.refuse("command", "the run has not started", once=True)
@@ -260,12 +267,12 @@ class CellInterfaces:
             return self.refuse("command", str(err), once=True)
         self.n_commands += 1
 
-    def on_joint_states(self, msg) -> None:
+    def on_joint_states(self, msg: Any) -> None:
         if len(msg.position) == len(self.axes):
             self.state = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
                           np.asarray(msg.position, float))
 
-    def on_drive_command(self, msg) -> None:
+    def on_drive_command(self, msg: Any) -> None:
         # The following error as the controller sees it (position setpoint - feedback at the
         # tick it computes), what a CNC reports: not skewed by how the setpoint and state
         # streams interleave elsewhere. A foreign command of another width is not ours.
@@ -277,18 +284,19 @@ class CellInterfaces:
             a = np.abs(self.fe)
             g.peak_fe = a if g.peak_fe is None else np.maximum(g.peak_fe, a)
 
-    def on_tcp(self, msg) -> None:
+    def on_tcp(self, msg: Any) -> None:
         g = self.goal
         if g is not None:
             g.peak_tcp = np.maximum(g.peak_tcp, np.abs(np.asarray(msg.deviation, float)))
 
-    def on_run_control(self, request, response):
+    def on_run_control(self, request: Any, response: Any) -> Any:
         node = self.node
         if not node.running:
             response.success, response.message = False, "the run has not started"
             return response
         t = node.now()
-        kinds = {0: ("START", self.mux.start), 1: ("STOP", self.mux.stop), 2: ("RESET", self.mux.reset)}
+        kinds: dict[int, tuple[str, Callable[[float], str]]] = {
+            0: ("START", self.mux.start), 1: ("STOP", self.mux.stop), 2: ("RESET", self.mux.reset)}
         if request.action not in kinds:
             response.success, response.message = False, f"unknown action {request.action} (START 0, STOP 1, RESET 2)"
             return response
@@ -304,7 +312,8 @@ class CellInterfaces:
             if self.state is None:
                 response.success, response.message = False, "drive alarm, but no joint_states yet to take over"
                 return response
-            fn = lambda t_: self.mux.take_over_actual(self.state[1], t_)  # noqa: E731
+            actual = self.state[1]
+            fn = functools.partial(self.mux.take_over_actual, actual)
         if name in ("STOP", "RESET"):
             self.end_goal(False, f"the move was ended by run_control {name}", brake=False)
         response.success, response.message = True, fn(t)
@@ -317,9 +326,9 @@ class CellInterfaces:
         self.tolerance = float(value)
 
     # --- the move action -----------------------------------------------------------------------
-    async def execute(self, handle):
+    async def execute(self, handle: Any) -> Any:
         node, g = self.node, handle.request
-        fut = Future()
+        fut: Future[tuple[str, Any]] = Future()
         try:
             if not node.running:
                 raise TrajectoryError("the run has not started")
@@ -343,14 +352,17 @@ class CellInterfaces:
         feed = min(float(g.feed), self.mux.lim.v_max)
         node.get_logger().info(f"move_axes: {[self.axes[i] for i in idx]} to {target[idx].tolist()} m at "
                                f"{feed:g} m/s ({chain.duration:.3f} s planned)")
-        status, result = await fut
+        done = await fut
+        assert done is not None         # end_goal sets the result
+        status, result = done
         getattr(handle, status)()
         return result
 
-    def result(self, success: bool, message: str, goal: _Goal | None, t: float | None):
+    def result(self, success: bool, message: str, goal: _Goal | None, t: float | None) -> Any:
+        """The MoveAxes result of ``goal`` ended at ``t`` [s] (None: refused before it started)."""
         r = self.MoveAxes.Result()
         r.success, r.message = success, message
-        if goal is not None:
+        if goal is not None and t is not None:
             r.time_s = float(t - goal.t0)
             r.peak_tcp_deviation = goal.peak_tcp.astype(float)
             if self.state is not None:
@@ -402,7 +414,7 @@ class CellInterfaces:
     def run_ended(self) -> None:
         self.end_goal(False, "the run ended", brake=False)
 
-    def diagnostic_values(self) -> dict:
+    def diagnostic_values(self) -> dict[str, Any]:
         m = self.mux
         return {"setpoint_source": m.source, "stopped": m.stopped, "move_active": self.goal is not None,
                 "trajectories": self.n_trajectories, "commands": self.n_commands, "goals": self.n_goals,

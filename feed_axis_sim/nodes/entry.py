@@ -10,7 +10,8 @@ from feed_axis_sim.nodes import stop
 
 def _main(name: str) -> int:
     stop.install()
-    return importlib.import_module(f"feed_axis_sim.nodes.{name}").main()
+    code: int = importlib.import_module(f"feed_axis_sim.nodes.{name}").main()
+    return code
 
 
 def setpoint_generator() -> int:

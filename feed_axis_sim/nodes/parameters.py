@@ -10,6 +10,7 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from feed_axis_sim.params import (ROS_OWN_PARAMETERS, ParameterError, SchemaEntry, Spec, build, parse_value,
@@ -57,8 +58,8 @@ def parameter_type(tp: Any) -> int:
     """The rcl_interfaces ParameterType of a schema type (float, int, bool, str, tuple[X, ...])."""
     if typing.get_origin(tp) is tuple:
         (item,) = {a for a in typing.get_args(tp) if a is not Ellipsis}
-        return _ARRAY_TYPES[item]
-    return _SCALAR_TYPES[tp]
+        return int(_ARRAY_TYPES[item])
+    return int(_SCALAR_TYPES[tp])
 
 
 def parameter_descriptor(entry: SchemaEntry, read_only: bool = False) -> ParameterDescriptor:
@@ -85,10 +86,10 @@ def parameter_descriptor(entry: SchemaEntry, read_only: bool = False) -> Paramet
         # FloatingPointRange is inclusive: from_value = m would admit m itself (0 for a
         # resistance), nextafter(m) would read as noise and pre-empt the schema's own reason;
         # so an excluded bound leaves the range open below and is stated in the description
-        lo = -math.inf if s.min is None or s.min_exclusive else float(s.min)
-        hi = math.inf if s.max is None else float(s.max)
-        if lo > -math.inf or hi < math.inf:
-            d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+        f_lo = -math.inf if s.min is None or s.min_exclusive else float(s.min)
+        f_hi = math.inf if s.max is None else float(s.max)
+        if f_lo > -math.inf or f_hi < math.inf:
+            d.floating_point_range = [FloatingPointRange(from_value=f_lo, to_value=f_hi, step=0.0)]
     return d
 
 
@@ -133,8 +134,8 @@ def _as_declared(declared: Parameter.Type, value: Any) -> Any:
     return int(v) if float(v).is_integer() else value
 
 
-class SuiteParameters:
-    """Mixin of :class:`feed_axis_sim.nodes.suite_node.SuiteNode` (an rclpy Node): the machine's
+class SuiteParameters(Node):
+    """The parameter side of :class:`feed_axis_sim.nodes.suite_node.SuiteNode`: the machine's
     parameters from the node's overrides, declared with their descriptors, and the
     runtime-change rules."""
 
@@ -175,7 +176,7 @@ class SuiteParameters:
         suite = {n: self.get_parameter(n).value for n in node_level}
         self._own = frozenset(flat) | frozenset(suite)
         self._flat = dict(flat)
-        self._runtime_sections: list[tuple[str, type, dict, Callable[[Any], None]]] = []
+        self._runtime_sections: list[tuple[str, type, dict[str, Spec], Callable[[Any], None]]] = []
         self._runtime_node: dict[str, tuple[Callable[[Any], str | None], Callable[[Any], None]]] = {}
         self.add_pre_set_parameters_callback(self._as_declared_types)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -217,7 +218,7 @@ class SuiteParameters:
         out.read_only = True
         return out
 
-    def _as_declared_types(self, params: list[Parameter]) -> list[Parameter]:
+    def _as_declared_types(self, params: list[Parameter[Any]]) -> list[Parameter[Any]]:
         """Pre-set: a value of another type that is the same value, as the declared type (an
         INTEGER for a DOUBLE: ``ros2 param set NODE controller.kv_per_min 3000``)."""
         out = []
@@ -230,7 +231,7 @@ class SuiteParameters:
             out.append(p)
         return out
 
-    def _on_set_parameters(self, params: list):
+    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
         """Every parameter change of this node: accepted whole or refused whole with a reason.
         A value equal to the current one is a no-op; any other change that no runtime section
         or node-level rule allows is refused (structural), so nothing is ever silently taken

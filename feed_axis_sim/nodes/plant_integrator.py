@@ -16,10 +16,12 @@ import json
 import math
 import os
 import time
+from typing import Any
 
 import numpy as np
 from feed_axis_msgs.msg import DriveCommand, PlantState, RunStatus
-from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -37,7 +39,7 @@ from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.sim.timebase import seconds, split_ns
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
-from feed_axis_sim.sim.records import CommandSample, StatusSample
+from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
 
 
 #: [s] between the last peer's ready and tick 0
@@ -97,7 +99,7 @@ class PlantIntegrator(SuiteNode):
         # on the steady clock: with use_sim_time ROS time stands still until the first /clock
         self._peer_timer = self.create_timer(0.05, self.try_start, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
-    def on_status(self, msg) -> None:
+    def on_status(self, msg: Any) -> None:
         if msg.state == StatusSample.STARTING and msg.message == "ready":
             self.ready_peers.add(msg.node)
             self.try_start()
@@ -162,7 +164,7 @@ class PlantIntegrator(SuiteNode):
             self._last_progress = now
             self.write_status_file(done=False)
 
-    def publish_joint_states(self, st) -> None:
+    def publish_joint_states(self, st: StateSample) -> None:
         """sensor_msgs/JointState: one joint per axis; position and velocity are the drives'
         feedback, effort the motor torque."""
         js = JointState(name=self.joint_names, position=array.array("d", st.axis_position.tobytes()),
@@ -245,21 +247,21 @@ class PlantIntegrator(SuiteNode):
             self.loop_timer.cancel()
             self.done(0)
 
-    def loop_report(self) -> dict:
+    def loop_report(self) -> dict[str, Any]:
         """The loop's periods, the periods caught up late, and the command slots: hit, missed
         (the last command held), the longest run of misses, watchdog trips, commands that
         arrived after their slot."""
         return {**self.loop.stats(), "caught_up_periods": self.pace.caught_up, **self.slots.report(),
                 "command_delay_ticks": self.slots.delay, "late_commands": self.slots.late}
 
-    def diagnostic_values(self) -> dict:
+    def diagnostic_values(self) -> dict[str, Any]:
         vals = super().diagnostic_values()
         if self.mode == "realtime":
             vals.update(caught_up_periods=self.pace.caught_up, late_commands=self.slots.late,
                         **self.slots.report())
         return vals
 
-    def node_report(self) -> dict:
+    def node_report(self) -> dict[str, Any]:
         out = super().node_report()
         out["metrics"] = {"energy_motoring_J": float(self.stage.energy.sum())}
         return out
@@ -278,7 +280,7 @@ class PlantIntegrator(SuiteNode):
 
     def write_status_file(self, done: bool) -> None:
         wall = time.perf_counter() - self.wall_start
-        data = {"sim_time_s": self.sim_time(), "wall_time_s": wall, "ticks": self.k,
+        data: dict[str, Any] = {"sim_time_s": self.sim_time(), "wall_time_s": wall, "ticks": self.k,
                 "started_at": self.started_at,
                 "total_ticks": self.n_ticks, "done": done, "exit_code": self.exit_code}
         if self.mode == "realtime":
@@ -301,7 +303,7 @@ class PlantIntegrator(SuiteNode):
         self.finish(code)
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     return run_node(PlantIntegrator, args)
 
 

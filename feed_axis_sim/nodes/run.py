@@ -85,7 +85,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
 def _executor() -> Any:
     """rclpy's EventsExecutor where it has one (its loop is in C++), else the single-threaded one."""
     try:
-        from rclpy.experimental import EventsExecutor
+        from rclpy.experimental.events_executor import EventsExecutor
     except ImportError:
         return SingleThreadedExecutor()
     return EventsExecutor()

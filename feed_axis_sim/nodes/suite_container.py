@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import time
 from typing import Callable, Iterator
 
@@ -40,18 +41,19 @@ class SuiteContainer(Node):
                                                    read_only=True)).value)
 
     def write_report(self, code: int) -> None:
-        """<status_file>.suite_container.json: the process's exit code and CPU time."""
+        """<status_file>.suite_container.json: the process's exit code, CPU time and pid."""
         if self.status_file:
             with open(f"{self.status_file}.{CONTAINER}.json", "w") as f:
-                json.dump({"exit_code": code, "cpu_s": time.process_time()}, f)
+                json.dump({"exit_code": code, "cpu_s": time.process_time(), "pid": os.getpid()}, f)
 
 
 def _factory(name: str) -> Callable[[], Node]:
     module = importlib.import_module(f"feed_axis_sim.nodes.{name}")
-    return getattr(module, NODE_CLASSES[name])
+    node_class: Callable[[], Node] = getattr(module, NODE_CLASSES[name])
+    return node_class
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     made: list[SuiteContainer] = []
 
     def factories() -> Iterator[Callable[[], Node]]:

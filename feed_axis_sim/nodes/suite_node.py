@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import time
 from typing import Any
 
 import feed_axis_msgs.msg as fam
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
@@ -37,7 +37,7 @@ from feed_axis_sim.sim.timebase import seconds
 __all__ = ["SuiteNode"]
 
 
-class SuiteNode(SuiteParameters, Node):
+class SuiteNode(SuiteParameters):
     """Base of the suite's nodes: loads and validates the machine's parameters on start-up."""
 
     def __init__(self, name: str) -> None:
@@ -65,7 +65,7 @@ class SuiteNode(SuiteParameters, Node):
         self.setpoint_msg = getattr(fam, msgtype.rsplit("/", 1)[-1])
         self.finished = False
         self.exit_code = 0
-        self.finished_future: Future = Future()  # done when the node finishes (run_nodes spins until then)
+        self.finished_future: Future[int] = Future()  # done when the node finishes (run_nodes spins until then)
         self.published: dict[str, int] = {}  # stream -> samples published
         self.pub_status = self.create_publisher(fam.RunStatus, "run_status", status_qos())
         # /diagnostics (absolute, as diagnostic aggregators expect), 1 Hz, from every node
@@ -307,9 +307,10 @@ class SuiteNode(SuiteParameters, Node):
 
     def node_report(self) -> dict[str, Any]:
         """What this node measured, for the launcher's summary (override to add): CPU time
-        during the run (start-up excluded) and its share of the run's wall time."""
+        during the run (start-up excluded) and its share of the run's wall time, the samples
+        published per stream, its process."""
         out: dict[str, Any] = {"cpu_s": time.process_time(), "exit_code": self.exit_code,
-                               "published": dict(self.published)}
+                               "published": dict(self.published), "pid": os.getpid()}
         if self._cpu0 is not None and self._wall0 is not None:
             run_cpu, run_wall = time.process_time() - self._cpu0, time.perf_counter() - self._wall0
             out.update(cpu_run_s=run_cpu, cpu_share=run_cpu / run_wall if run_wall > 0 else 0.0)

@@ -5,6 +5,8 @@ monitor rate with running peak and RMS and the tolerance-tunnel flag.
 """
 from __future__ import annotations
 
+from typing import Any
+
 from feed_axis_msgs.msg import PlantState, TcpDeviation
 from rclpy.duration import Duration
 
@@ -44,7 +46,7 @@ class TcpDeviationMonitor(SuiteNode):
         self.announce_ready_when([(self.pub, "tcp_deviation")], subs)
         self.watch_lockstep_progress("state from plant_integrator")
 
-    def on_setpoint(self, msg) -> None:
+    def on_setpoint(self, msg: Any) -> None:
         sp = msg_to_record(msg, self.setpoint_record)
         reason = self.check.setpoint(sp) or self.in_sequence(self.seq_setpoint, sp.seq, 1.0 / self.rates.setpoint_hz)
         if reason:
@@ -62,7 +64,7 @@ class TcpDeviationMonitor(SuiteNode):
         if st.seq % self.d_mon == 0:
             self.join.add_state(st)
 
-    def deviation(self, sp, st: StateSample) -> None:
+    def deviation(self, sp: Any, st: StateSample) -> None:
         if self.mode == "realtime":
             self.loop.tick()
         dev = self.stage.update(sp, st, st.seq // self.d_mon)
@@ -74,7 +76,7 @@ class TcpDeviationMonitor(SuiteNode):
             self.warn_once("tunnel", f"TCP deviation outside the tolerance tunnel of "
                            f"{dev.tolerance * 1e6:.1f} um (contour monitoring)")
 
-    def diagnostic_values(self) -> dict:
+    def diagnostic_values(self) -> dict[str, Any]:
         """The tolerance tunnel: breaches so far, peak |deviation| per direction [um]."""
         vals = super().diagnostic_values()
         vals["tolerance_breaches"] = self.breaches
@@ -83,7 +85,7 @@ class TcpDeviationMonitor(SuiteNode):
             vals["tolerance_um"] = f"{self.last.tolerance * 1e6:.3f}"
         return vals
 
-    def node_report(self) -> dict:
+    def node_report(self) -> dict[str, Any]:
         """Adds the run's peaks (what the summary shows when nothing was recorded)."""
         out = super().node_report()
         out["metrics"] = {"following_error_peak_m": self.fe_peak.result(), "tolerance_breaches": self.breaches,
@@ -98,7 +100,7 @@ class TcpDeviationMonitor(SuiteNode):
         self.finish(0)
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     return run_node(TcpDeviationMonitor, args)
 
 

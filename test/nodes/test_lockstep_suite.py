@@ -157,13 +157,20 @@ def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_c
     assert all(np.all(np.asarray(s.electrical_power) == 0.0) for s in states[1:d + 1])
 
 
-@pytest.mark.parametrize("machine", ["servo_axis", "gantry"])
+#: machine -> run length [s] of the composed runs: short, each a few hundred control periods
+COMPOSED = {"servo_axis": 0.3, "stepper_stage": 0.05, "gantry": 0.2}
+
+
+@pytest.mark.parametrize("machine", sorted(COMPOSED))
 def test_the_nodes_composed_in_one_process_run_a_lockstep_run_equal_to_batch(machine, tmp_path, servo_config_path):
-    """launch --container: the same node classes on one executor in one process
-    (suite_container) give the batch run bit for bit, as a process per node does."""
-    _, duration, _ = MACHINES[machine]
-    common = (str(servo_config_path.parent / f"{machine}.yaml"), "--duration", str(duration), "--record", str(tmp_path))
+    """launch --container: every node of the machine (and the recorder) composed on one
+    executor in one process (suite_container) gives the batch run bit for bit, as a process
+    per node does."""
+    from feed_axis_sim.graph import CONTAINER, nodes_of_run
+    common = (str(servo_config_path.parent / f"{machine}.yaml"), "--duration", str(COMPOSED[machine]),
+              "--record", str(tmp_path))
     s = _cli("launch", *common, "--name", "c", "--container")
-    assert set(s["nodes"]) >= {"suite_container", "plant_integrator", "recorder"}
+    assert set(s["nodes"]) == {CONTAINER, *nodes_of_run(True)}
+    assert len({r["pid"] for r in s["nodes"].values()}) == 1          # one process
     _cli("simulate", *common, "--name", "b")
     _assert_compare(tmp_path / "c", tmp_path / "b", same=True)
