@@ -142,6 +142,9 @@ def bench_realtime(smoke: bool) -> None:
                  f"caught up {lp['caught_up_periods']} of {lp['cycles']}; baseline: a plain rclpy timer at "
                  f"{hz} Hz, {anchor['scheduling']} (max {anchor['period_max_s'] * 1e3:.1f} ms); "
                  "target: within 0.2 ms of it]")
+            line(f"{tag}_real_time_factor", s["real_time_factor"], "x", 1.0,
+                 note=f"  [{s['sim_time_s']:.3f} s simulated in {s['wall_time_s']:.3f} s of wall time; "
+                 "target: 1.0, the loop follows the wall clock]")
             n_slots = max(1, lp.get("slots_hit", 0) + lp.get("slots_missed", 0))
             line(f"{tag}_commands_in_slot", 100.0 * lp.get("slots_hit", 0) / n_slots, "%", 100.0,
                  note=f"  [d = {lp.get('command_delay_ticks')}; missed {lp.get('slots_missed')}, longest run "

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ def _fifo_allowed() -> bool:
 def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     cfg = tmp_path / "servo_axis.yaml"
     cfg.write_text(servo_config_path.read_text().replace("realtime_priority: 0 ", "realtime_priority: 50"))
+    before = time.perf_counter()        # the loops' clock (CLOCK_MONOTONIC): one timebase for every process
     out = subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(cfg),
                           "--mode", "realtime", "--processes", "--duration", "2.0", "--record", str(tmp_path),
                           "--params-file", str(servo_config_path.parent / "realtime/servo_axis.yaml"),
@@ -34,9 +36,10 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     assert "unstable" not in out.stderr
     s = json.loads(out.stdout)
     assert s["mode"] == "realtime"
-    # simulated time is wall time: the stepping took the run's duration
+    after = time.perf_counter()
+    # the run simulated its duration (how closely it kept pace with the wall clock is
+    # bench/run_all.py --only realtime's real-time factor)
     assert s["sim_time_s"] == pytest.approx(2.0)
-    assert s["real_time_factor"] == pytest.approx(1.0, abs=0.05)
     loop = s["loop"]
     for key in ("period_mean_s", "period_p99_s", "period_max_s", "overruns", "cycles", "caught_up_periods",
                 "slots_hit", "slots_missed", "longest_miss_run", "watchdog_faults", "late_commands"):
@@ -62,6 +65,9 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     run = read_run(s["bag"])
     seq = [m.seq for m in run.messages["state"]]
     assert seq == sorted(set(seq)) and seq[-1] > 0.5 * s["sim_time_s"] * s["control_rate_hz"] and len(seq) > 10
+    # the plant's tick 0 is a reading of the wall clock the loops pace on, taken during this run
+    origin = [m.origin_s for m in run.messages["run_status"] if m.node == "plant_integrator" and m.state == 1]
+    assert origin and before < origin[0] < after, (before, origin[:1], after)
 
 
 def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config_path):

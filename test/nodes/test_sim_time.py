@@ -3,45 +3,50 @@ drives it: simulated time follows that clock, not the wall clock."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
 
 import pytest
+
+from harness import START_TIMEOUT_S, Probe, launch_suite, stop
 
 pytestmark = pytest.mark.ros
 
 
 def test_an_external_clock_at_half_speed_drives_a_realtime_run(servo_config_path):
-    import rclpy
+    """The run's tick 0 is on the external clock's timebase (a bag's time, far from the
+    machine's monotonic clock) and the run ends only once that clock has passed tick 0 plus
+    the run's duration, however fast the wall clock went meanwhile."""
+    from feed_axis_msgs.msg import RunStatus
     from rosgraph_msgs.msg import Clock
-    proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
-                             "--mode", "realtime", "--processes", "--use-sim-time", "--duration", "1.0", "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    rclpy.init()
+
+    from feed_axis_sim.nodes.qos import status_qos
+    from feed_axis_sim.sim.records import StatusSample
+    proc = launch_suite(servo_config_path, "--mode", "realtime", "--processes", "--use-sim-time",
+                        "--duration", "1.0", "--json")
+    origins: list[float] = []
+    t_sim = 100.0                                       # a bag's time: far from zero
     try:
-        node = rclpy.create_node("external_clock")
-        pub = node.create_publisher(Clock, "/clock", 10)
-        t_sim, t_wall = 100.0, time.perf_counter()        # a bag's time: far from zero
-        deadline = t_wall + 60
-        while proc.poll() is None and time.perf_counter() < deadline:
-            now = time.perf_counter()
-            t_sim = 100.0 + 0.5 * (now - t_wall)           # half the wall clock's speed
-            msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = int(t_sim), int(round((t_sim % 1.0) * 1e9)) % 1_000_000_000
-            pub.publish(msg)
-            time.sleep(0.001)
-        node.destroy_node()
+        with Probe("external_clock") as probe:
+            probe.subscribe(RunStatus, "run_status", lambda m: origins.append(m.origin_s) if (
+                m.node == "plant_integrator" and m.state == StatusSample.RUNNING and m.origin_s > 0) else None,
+                status_qos())
+            pub = probe.node.create_publisher(Clock, "/clock", 10)
+            t0 = time.monotonic()
+            while proc.poll() is None and time.monotonic() < t0 + START_TIMEOUT_S:
+                t_sim = 100.0 + 0.5 * (time.monotonic() - t0)      # half the wall clock's speed
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = int(t_sim), int(round((t_sim % 1.0) * 1e9)) % 1_000_000_000
+                pub.publish(msg)
+                probe.spin_once(0.0)
+                time.sleep(0.001)
     finally:
-        rclpy.shutdown()
-        if proc.poll() is None:
-            proc.kill()
+        stop(proc)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
     s = json.loads(out)
     assert s["sim_time_s"] == pytest.approx(1.0)
-    # 1 s of simulated time took 2 s of wall time (the loops' periods, on the ROS clock, depend
-    # on how finely the external clock ticks: printed, not asserted)
-    assert s["wall_time_s"] == pytest.approx(2.0, rel=0.15), s["wall_time_s"]
-    print(f"\nexternal /clock at 0.5x: {s['sim_time_s']:.3f} s simulated in {s['wall_time_s']:.2f} s wall, "
-          f"plant period mean {s['loop']['period_mean_s'] * 1e3:.3f} ms (ROS time)")
+    assert origins, "no RUNNING with the plant's tick 0"
+    # tick 0 is a reading of the external clock, and the run took 1 s of it
+    assert 100.0 < origins[0] <= t_sim and t_sim >= origins[0] + 1.0, (origins[0], t_sim)
+    print(f"\nexternal /clock at 0.5x: {s['sim_time_s']:.3f} s simulated from t = {origins[0]:.3f} s "
+          f"of the external clock, plant period mean {s['loop']['period_mean_s'] * 1e3:.3f} ms (ROS time)")

@@ -1,0 +1,107 @@
+"""The node tests' harness: a suite launched in a subprocess, a probe node in the test
+process, spinning it until the run steps (/clock) or a condition holds.
+
+The waits here are bounded (a run that never starts fails the test, it does not hang it);
+none of them is asserted on: how fast a loaded machine starts is not a test's business.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = ["START_TIMEOUT_S", "launch_suite", "node_pid", "stop", "Probe"]
+
+#: how long a suite may take to start on a loaded machine before a test gives up [s]
+START_TIMEOUT_S = 60.0
+
+
+def launch_suite(config: Path | str, *args: str) -> subprocess.Popen[str]:
+    """``feed-axis-sim launch config args`` in a subprocess (its environment: this test
+    session's, DDS on loopback in this session's domain), stdout and stderr piped."""
+    return subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(config), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def node_pid(launcher_pid: int, node: str) -> int:
+    """The pid of node process ``node`` started by the launcher ``launcher_pid``."""
+    out = subprocess.run(["pgrep", "-P", str(launcher_pid), "-f", f"feed_axis_sim.nodes.{node}"],
+                         capture_output=True, text=True)
+    return int(out.stdout.split()[0])
+
+
+def stop(proc: subprocess.Popen[str], timeout: float = 30.0) -> None:
+    """SIGTERM a process still running, SIGKILL it if it does not end within ``timeout``."""
+    if proc.poll() is None:
+        proc.terminate()
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+class Probe:
+    """An rclpy node of the test process (in the default context), spun from the test's thread.
+
+    Use as a context manager: rclpy is initialised on entry and shut down on exit.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.node: Any = None
+        self.clock: list[float] = []        # [s] /clock as heard, once :meth:`hear_clock` subscribed
+        self._clock_sub: Any = None
+
+    def __enter__(self) -> Probe:
+        import rclpy
+        rclpy.init()
+        self.node = rclpy.create_node(self.name)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import rclpy
+        try:
+            self.node.destroy_node()
+        finally:
+            rclpy.shutdown()
+
+    def subscribe(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any = 10) -> Any:
+        return self.node.create_subscription(msg_type, topic, callback, qos)
+
+    def hear_clock(self) -> None:
+        """Listen to /clock (best effort, as the realtime streams are)."""
+        from rclpy.qos import qos_profile_sensor_data
+        from rosgraph_msgs.msg import Clock
+        if self._clock_sub is not None:
+            return
+        self._clock_sub = self.subscribe(Clock, "/clock", lambda m: self.clock.append(m.clock.sec + 1e-9 * m.clock.nanosec),
+                       qos_profile_sensor_data)
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        import rclpy
+        rclpy.spin_once(self.node, timeout_sec=timeout)
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, proc: subprocess.Popen[str] | None = None,
+                   period: float = 0.05) -> bool:
+        """Spin until ``done()`` (True), ``timeout`` [s] passes or ``proc`` ends (False)."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline or (proc is not None and proc.poll() is not None):
+                return False
+            self.spin_once(period)
+        return True
+
+    def spin_for(self, seconds: float, period: float = 0.02) -> None:
+        """Spin for ``seconds`` (the run goes on meanwhile)."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.spin_once(period)
+
+    def wait_running(self, proc: subprocess.Popen[str] | None = None, timeout: float = START_TIMEOUT_S) -> None:
+        """Until the plant publishes /clock (the run steps); fails the test if it never does."""
+        self.hear_clock()
+        assert self.spin_until(lambda: bool(self.clock), timeout, proc), \
+            f"the run did not start: {None if proc is None else proc.poll()}"
