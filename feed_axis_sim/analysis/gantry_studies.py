@@ -195,6 +195,8 @@ def unlisted_peaks(p: GantryParams, f_limit: float = 300.0, visible_um_per_kN: f
 
 @dataclass(frozen=True)
 class IdentifyResult:
+    """The identified parameters and how well Table 2 is met with them."""
+
     values: dict[str, float]              # fitted parameter values (dotted path -> SI)
     residuals: tuple[dict[str, Any], ...]  # per Table 2 entry by shape (table2_residuals) + "fitted"
     max_abs_residual_pct: float           # over the fitted positions
@@ -300,6 +302,8 @@ def identify_gantry(p: GantryParams | None = None, target: Sequence[Sequence[flo
 
 @dataclass(frozen=True)
 class ModesRow:
+    """One tool position [mm] and its natural frequencies below f_max [Hz] (axes held)."""
+
     x_mm: float
     y_mm: float
     z_mm: float
@@ -308,6 +312,8 @@ class ModesRow:
 
 @dataclass(frozen=True)
 class ModesResult:
+    """The gantry-modes study: frequencies and TCP receptances per position, Table 2 by shape."""
+
     rows: tuple[ModesRow, ...]
     freqs_hz: FloatArray                          # FRF frequency grid (n,)
     frf_y: tuple[FloatArray, ...]                 # |H_yy| [m/N] per row (n,)
@@ -373,6 +379,8 @@ COUPLING_UNREACHABLE: dict[tuple[str, str], str] = {
 
 @dataclass(frozen=True)
 class CouplingRow:
+    """One move of the coupling study: the TCP deviation's peak-to-peak per direction [µm]."""
+
     moving: str                       # "x", "y", "z", "xy", "xz", "yz"
     dev_um: dict[str, float]          # peak-to-peak of the whole TCP deviation (dynamic + sag) per direction [µm]
     dynamic_um: dict[str, float]      # peak-to-peak of the dynamic (elastic) part A4(g) q [µm]
@@ -382,6 +390,8 @@ class CouplingRow:
 
 @dataclass(frozen=True)
 class CouplingResult:
+    """The coupling study: its rows, start position [mm] and the deviation traces [µm]."""
+
     rows: tuple[CouplingRow, ...]
     start_mm: tuple[float, float, float]
     t: FloatArray                     # (n,) [s]
