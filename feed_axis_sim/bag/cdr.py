@@ -11,6 +11,7 @@ from __future__ import annotations
 import struct
 
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.sim.timebase import to_ns
 
 __all__ = ["CDR_BE", "CDR_LE", "CdrError", "little_endian", "header_stamp_ns", "header_stamp_seq",
            "ENCAPSULATION_NAMES"]
@@ -78,7 +79,7 @@ def header_stamp_ns(data: bytes | memoryview, topic: str) -> int:
     if len(data) < 12:
         raise CdrError(f"topic '{topic}': a {len(data)}-byte payload cannot hold header.stamp")
     sec, nsec = _STAMP[le].unpack_from(data, 4)
-    return int(sec) * 1_000_000_000 + int(nsec)
+    return to_ns(sec, nsec)
 
 
 def header_stamp_seq(data: bytes | memoryview, topic: str) -> tuple[int, int] | None:
@@ -98,4 +99,4 @@ def header_stamp_seq(data: bytes | memoryview, topic: str) -> tuple[int, int] | 
     off = 4 + ((12 + flen + 7) & ~7)        # seq: 8-aligned after frame_id (length includes its NUL)
     if off + 8 > len(data):
         return None
-    return int(sec) * 1_000_000_000 + int(nsec), int(_SEQ[le].unpack_from(data, off)[0])
+    return to_ns(sec, nsec), int(_SEQ[le].unpack_from(data, off)[0])

@@ -15,6 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from feed_axis_sim.bag.cdr import CDR_LE, little_endian
+from feed_axis_sim.sim.timebase import to_ns
 
 __all__ = ["CdrLayout", "ColumnBlock", "RawMessage", "BlockDecoder", "stamp_of", "columns_of",
            "UnsupportedLayout"]
@@ -35,7 +36,7 @@ def stamp_of(msg: Any) -> int:
     """Header stamp [ns] of a record (``stamp_ns``) or of a decoded message (``header.stamp``)."""
     if hasattr(msg, "stamp_ns"):
         return int(msg.stamp_ns)
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    return to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
 
 def columns_of(msgs: Sequence[Any], name: str, width: int | None = None) -> np.ndarray:

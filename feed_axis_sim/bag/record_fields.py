@@ -15,7 +15,9 @@ from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["FieldKind", "field_plan", "record_items"]
+from feed_axis_sim.sim.timebase import stamp_of
+
+__all__ = ["FieldKind", "field_plan", "record_items", "message_to_record"]
 
 
 class FieldKind(enum.Enum):
@@ -56,3 +58,27 @@ def record_items(rec: Any) -> Iterator[tuple[str, FieldKind, Any]]:
     """(name, kind, value) of each message field of a record."""
     for name, kind in field_plan(type(rec)):
         yield name, kind, getattr(rec, name)
+
+
+def message_to_record(msg: Any, rec_cls: type) -> Any:
+    """The record of a message decoded by rosbags (a bag's): float64 arrays as tuples of
+    floats or, where the record declares an ndarray, a float64 array; string arrays as tuples.
+
+    Parameters
+    ----------
+    msg : object
+        A rosbags message with a ``std_msgs/Header header`` and the record's field names.
+    rec_cls : type
+        A record class of :mod:`feed_axis_sim.sim.records`.
+    """
+    kw: dict[str, Any] = {"stamp_ns": stamp_of(msg)}
+    for name, kind in field_plan(rec_cls):
+        v = getattr(msg, name)
+        if kind is FieldKind.ARRAY:
+            v = np.array(v, dtype=np.float64)
+        elif kind is FieldKind.FLOATS:
+            v = tuple(float(x) for x in v)
+        elif kind is FieldKind.STRINGS:
+            v = tuple(str(x) for x in v)
+        kw[name] = v
+    return rec_cls(**kw)

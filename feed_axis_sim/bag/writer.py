@@ -22,6 +22,7 @@ from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw
 from feed_axis_sim.bag.record_fields import FieldKind, record_items
 from feed_axis_sim.bag.typestore import typestore
+from feed_axis_sim.sim.timebase import split_ns
 
 __all__ = ["BagWriter", "run_info", "record_to_message", "repair", "check_record_dir", "CHUNK_SIZE",
            "ROSBAG2_VERSION"]
@@ -67,7 +68,7 @@ def record_to_message(ts: Any, msgtype: str, record: Any) -> Any:
     """
     Time = ts.types["builtin_interfaces/msg/Time"]
     Header = ts.types["std_msgs/msg/Header"]
-    sec, nsec = divmod(int(record.stamp_ns), 1_000_000_000)
+    sec, nsec = split_ns(record.stamp_ns)
     kw: dict[str, Any] = {"header": Header(stamp=Time(sec=sec, nanosec=nsec), frame_id="")}
     for name, kind, v in record_items(record):
         if kind is FieldKind.FLOATS or kind is FieldKind.ARRAY:

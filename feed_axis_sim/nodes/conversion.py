@@ -9,13 +9,9 @@ from typing import Any
 import numpy as np
 
 from feed_axis_sim.bag.record_fields import FieldKind, field_plan, record_items
+from feed_axis_sim.sim.timebase import split_ns, stamp_of
 
 __all__ = ["stamp_of", "msg_to_record", "record_to_msg"]
-
-
-def stamp_of(msg: Any) -> int:
-    """``header.stamp`` of a message [ns]."""
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def msg_to_record(msg: Any, rec_cls: type) -> Any:
@@ -36,8 +32,7 @@ def msg_to_record(msg: Any, rec_cls: type) -> Any:
 def record_to_msg(rec: Any, msg_cls: type) -> Any:
     """A ROS message from a record of :mod:`feed_axis_sim.sim.records` (same field names)."""
     msg = msg_cls()
-    sec, nsec = divmod(rec.stamp_ns, 1_000_000_000)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
+    msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(rec.stamp_ns)
     for name, kind, v in record_items(rec):
         if kind is FieldKind.ARRAY:
             v = array.array("d", np.asarray(v, dtype=np.float64).tobytes())

@@ -15,7 +15,7 @@ from feed_axis_sim.analysis.analyzer import analyze_run
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns, header_stamp_seq, little_endian
 from feed_axis_sim.bag.columns import BlockDecoder, RawMessage
 from feed_axis_sim.bag.reader import ReadState, iter_bag, iter_mcap_raw, iter_payloads, read_run
-from feed_axis_sim.bag.record_fields import FieldKind, field_plan
+from feed_axis_sim.bag.record_fields import FieldKind, field_plan, message_to_record
 from feed_axis_sim.bag.typestore import typestore
 from feed_axis_sim.bag.writer import BagWriter, record_to_message, repair
 from feed_axis_sim.sim.records import (CommandSample, DeviationSample, PulseTrainSample, SetpointSample,
@@ -97,6 +97,14 @@ def test_every_message_type_round_trips_through_writer_reader_and_columns(tmp_pa
         assert len(msgs) == len(rs)
         for m, r in zip(msgs, rs):
             _equal(m, r)
+            back = message_to_record(m, type(r))      # and back to the record, bit-exact
+            assert back.stamp_ns == r.stamp_ns
+            for name, kind in field_plan(type(r)):
+                got, want = getattr(back, name), getattr(r, name)
+                if kind is FieldKind.ARRAY:
+                    assert isinstance(got, np.ndarray) and got.tobytes() == want.tobytes(), name
+                else:
+                    assert got == want and (kind is FieldKind.SCALAR or type(got) is tuple), name
     from mcap.reader import make_reader
     with open(tmp_path / "b" / "b.mcap", "rb") as fh:
         reader = make_reader(fh)
