@@ -26,11 +26,16 @@ from feed_axis_sim.bag.writer import check_record_dir
 from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, nodes_of_run
 from feed_axis_sim.params import RunConfig
 from feed_axis_sim.sim.machines import build_machine
+from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S
 
-__all__ = ["LaunchError", "LaunchResult", "launch", "NODES", "ros_environment", "STALL_S", "DEATH_GRACE_S", "TEARDOWN_S"]
+__all__ = ["LaunchError", "LaunchResult", "launch", "NODES", "ros_environment", "STALL_S", "FIRST_TICK_STALL_S", "DEATH_GRACE_S",
+           "TEARDOWN_S"]
 
 #: lockstep: a run whose simulated time does not advance for this long has stalled
 STALL_S = 1.0
+#: lockstep: the bound on the first round trip instead (tick 0: the generator starts on the
+#: plant's RUNNING, and every node runs its first message paths; a loaded machine takes seconds)
+FIRST_TICK_STALL_S = LOCKSTEP_STALL_S
 #: realtime: after a node died, the others run this long before they are stopped, so that
 #: its consumers detect the silence themselves (100 ms), go to their safe state and say so,
 #: and the recorder keeps that in the bag. 2.5 s: a writer whose shared-memory delivery to
@@ -225,7 +230,8 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
                 if progress is not None and status:
                     progress(status)
                 age = time.time() - status_file.stat().st_mtime
-                if cfg.clock_mode == "lockstep" and not status.get("done") and age > STALL_S:
+                limit = STALL_S if status.get("ticks", 0) > 0 else FIRST_TICK_STALL_S
+                if cfg.clock_mode == "lockstep" and not status.get("done") and age > limit:
                     stop_all(grace=1.0)
                     raise LaunchError(_stall_message(procs, status, age))
             if all(c == 0 for c in codes.values()):
