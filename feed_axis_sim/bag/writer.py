@@ -1,8 +1,11 @@
 """Write runs as rosbag2 bags with MCAP storage (metadata.yaml + .mcap), self-describing.
 
-Besides the topics, every bag carries in metadata.yaml ``custom_data``: the run's full
-parameter set (YAML), the machine, clock mode, rates, project version and command line,
-so ``analyze`` needs nothing but the bag.
+The MCAP goes through ``mcap``'s public :class:`mcap.writer.Writer` (chunks of ~1 MiB,
+zstd or none; its ``flush`` closes the open chunk, which keeps a killed recorder's loss
+to one flush interval); metadata.yaml is written on close in the rosbag2 format (version 9)
+that ``ros2 bag`` and rosbags read. Besides the topics, every bag carries in metadata.yaml
+``custom_data``: the run's full parameter set (YAML), the machine, clock mode, rates,
+project version and command line, so ``analyze`` needs nothing but the bag.
 """
 from __future__ import annotations
 

@@ -18,7 +18,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.reader import iter_raw, topic_types
+from feed_axis_sim.sim.timebase import split_ns
 from feed_axis_sim.nodes.qos import stream_qos
 
 
@@ -73,9 +75,10 @@ class BagPlayer(Node):
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            little_endian(raw, topic)       # a payload subscribers cannot decode ends the replay, named
             if self.clock_pub is not None:
                 c = Clock()
-                c.clock.sec, c.clock.nanosec = divmod(t, 1_000_000_000)
+                c.clock.sec, c.clock.nanosec = split_ns(t)
                 self.clock_pub.publish(c)
             self.pubs[topic].publish(raw)
             self.count += 1

@@ -1,7 +1,9 @@
 """recorder: writes every topic of the run to ``<record_dir>/<run_name>/`` (rosbag2 layout, MCAP).
 
 Subscriptions take the CDR bytes as they arrive (``raw=True``) and the bag stores them
-unchanged; the log time of a message is its header stamp (simulated time in lockstep).
+unchanged; the log time of a message is its header stamp (simulated time in lockstep), read
+in the byte order its encapsulation header names (:mod:`feed_axis_sim.bag.cdr`); a payload
+in another representation than CDR_LE / CDR_BE is logged once per topic and not recorded.
 The run's parameters, machine, clock mode, rates, version and command line go into the
 bag's metadata. In lockstep the recorder ends once the plant reports DONE and every stream
 holds duration x rate messages; in realtime shortly after DONE. A bag that exists already
