@@ -469,7 +469,7 @@ def test_not_a_bag_is_a_bag_error(tmp_path):
 
 
 def test_three_axes_are_analysed_per_axis():
-    """The gantry is not recordable yet: its per-axis arrays (X, Y, Z) through the same code."""
+    """Per-axis arrays (X, Y, Z) of synthetic records with known moves and energy, through the same code."""
     from feed_axis_sim.sim.records import DeviationSample, SetpointSample, StateSample
     n, ax = 2000, ("x", "y", "z")
     t = np.arange(n) * 1e-3
