@@ -103,7 +103,16 @@ def api(request, monkeypatch) -> str:
     packages (skipped where they are not installed)."""
     if request.param == "launch":
         pytest.importorskip("launch")
-        pytest.importorskip("launch_ros")
+        actions = pytest.importorskip("launch_ros.actions")
+
+        class Node(actions.Node):
+            """launch_ros's Node, keeping the arguments it was given (it has no public
+            accessor for its parameters before it runs)."""
+
+            def __init__(self, **kwargs: Any) -> None:
+                super().__init__(**kwargs)
+                self.kwargs = kwargs
+        monkeypatch.setattr(actions, "Node", Node)
         return request.param
     mods = {name: types.ModuleType(name) for name in
             ("launch", "launch.actions", "launch.substitutions", "launch.event_handlers", "launch_ros",
@@ -170,10 +179,13 @@ def _node(node, context) -> dict:
                   if isinstance(p, dict) else p for p in k["parameters"]]
         return {"package": k["package"], "executable": k["executable"], "name": k.get("name"),
                 "namespace": k.get("namespace"), "parameters": params}
-    from launch_ros.utilities import evaluate_parameters
-    params = [p if isinstance(p, dict) else str(p) for p in evaluate_parameters(context, node._Node__parameters)]
-    return {"package": node.node_package, "executable": node.node_executable, "name": node._Node__node_name,
-            "namespace": node._Node__node_namespace, "parameters": params}
+    from launch_ros.utilities import evaluate_parameters, normalize_parameters
+    k = node.kwargs
+    params = [p if isinstance(p, dict) else str(p)
+              for p in evaluate_parameters(context, normalize_parameters(k["parameters"]))]
+    return {"package": k["package"], "executable": k["executable"], "name": k.get("name"),
+            "namespace": k.get("namespace"),
+            "parameters": params}
 
 
 def _text(msg, context) -> str:
