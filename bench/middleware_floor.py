@@ -2,7 +2,7 @@
 
 The same five processes, hops, QoS and message types as the servo-axis suite in lockstep:
 "plant" publishes state k (and /clock every 10 ticks), "controller" answers each state with
-a command once it holds setpoint k, "generator" publishes setpoints up to 32 ahead of
+a command once it holds setpoint k, "generator" publishes setpoints up to LOOKAHEAD ahead of
 /clock, "monitor" answers each state with a deviation, "recorder" takes all four streams
 raw. Nobody integrates, controls or writes, so the cycle time is what DDS and rclpy cost.
 
@@ -16,8 +16,11 @@ import subprocess
 import sys
 import time
 
+from feed_axis_sim.sim.runtime.lookahead import LOOKAHEAD
+
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-LOOKAHEAD, CLOCK_EVERY = 32, 10
+#: /clock every this many ticks, as the servo axis's plant publishes it
+CLOCK_EVERY = 10
 
 
 def _qos():
