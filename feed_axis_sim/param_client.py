@@ -11,7 +11,11 @@ from typing import Any, Callable, Iterator
 
 from feed_axis_sim.params import ParameterError, parse_value
 
-__all__ = ["set_parameter", "get_parameter"]
+__all__ = ["ANSWER_TIMEOUT_S", "set_parameter", "get_parameter"]
+
+#: how long a node may take to appear and to answer [s]: a busy node serves its parameter
+#: services between the stream callbacks queued before them
+ANSWER_TIMEOUT_S = 10.0
 
 
 @contextmanager
@@ -55,7 +59,7 @@ def _to_parameter_value(value: Any) -> Any:
     return v
 
 
-def set_parameter(node: str, name: str, text: str, timeout: float = 5.0) -> tuple[bool, str]:
+def set_parameter(node: str, name: str, text: str, timeout: float = ANSWER_TIMEOUT_S) -> tuple[bool, str]:
     """Set ``name`` on ``node`` to the YAML-read ``text``; returns (accepted, reason)."""
     from rcl_interfaces.msg import Parameter
     from rcl_interfaces.srv import ListParameters, SetParameters
@@ -73,7 +77,7 @@ def set_parameter(node: str, name: str, text: str, timeout: float = 5.0) -> tupl
     return False, r.reason
 
 
-def get_parameter(node: str, name: str, timeout: float = 5.0) -> Any:
+def get_parameter(node: str, name: str, timeout: float = ANSWER_TIMEOUT_S) -> Any:
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
     with _session(node, timeout) as call:

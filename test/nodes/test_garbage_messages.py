@@ -11,12 +11,12 @@ from __future__ import annotations
 import json
 import math
 import random
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
+
+from harness import START_TIMEOUT_S, Probe, launch_suite
 
 pytestmark = pytest.mark.ros
 
@@ -82,14 +82,10 @@ def _floats(msg) -> list[float]:
 
 def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_a_suite_signal(
         servo_config_path, tmp_path):
-    import rclpy
     import feed_axis_msgs.msg as fam
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.qos import qos_profile_sensor_data
-    from rosgraph_msgs.msg import Clock
-    proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
-                             "--mode", "realtime", "--duration", "7", "--record", str(tmp_path), "--name", "fz",
-                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = launch_suite(servo_config_path, "--mode", "realtime", "--duration", "7", "--record", str(tmp_path),
+                        "--name", "fz", "--json")
     # the realtime run's rate: the shipped file with its realtime profile
     from feed_axis_sim.params import load_run_config, realtime_profile
     rates = load_run_config(servo_config_path, [realtime_profile(servo_config_path)]).rates
@@ -97,38 +93,29 @@ def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_
     period_ns = 1_000_000_000 // rates.control_hz
     rejected: dict[str, dict[str, str]] = {}
     sent = {"setpoint": 0, "state": 0, "command": 0}
-    rclpy.init()
     try:
-        node = rclpy.create_node("garbage_probe")
-        pubs = {"setpoint": node.create_publisher(fam.AxisSetpoint, "setpoint", 10),
-                "state": node.create_publisher(fam.PlantState, "state", 10),
-                "command": node.create_publisher(fam.DriveCommand, "command", 10)}
-        clock = []
-        node.create_subscription(Clock, "/clock", clock.append, qos_profile_sensor_data)
+        with Probe("garbage_probe") as probe:
+            pubs = {"setpoint": probe.node.create_publisher(fam.AxisSetpoint, "setpoint", 10),
+                    "state": probe.node.create_publisher(fam.PlantState, "state", 10),
+                    "command": probe.node.create_publisher(fam.DriveCommand, "command", 10)}
 
-        def on_diag(msg):
-            for st in msg.status:
-                vals = {kv.key: kv.value for kv in st.values if kv.key.startswith("rejected")}
-                if vals:
-                    rejected[st.name.rsplit("/", 1)[-1]] = vals
-        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
-        deadline = time.monotonic() + 60
-        while not clock and time.monotonic() < deadline and proc.poll() is None:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        assert clock, f"the run did not start: {proc.poll()}"
-        rng, k = random.Random(8), 0
-        t_end = time.monotonic() + 3.0
-        while time.monotonic() < t_end:           # ~200 garbage messages a second
-            topic, msg = _garbage(rng, k, period_ns)
-            pubs[topic].publish(msg)
-            sent[topic] += 1
-            k += 1
-            rclpy.spin_once(node, timeout_sec=0.005)
-        while proc.poll() is None and time.monotonic() < deadline + 60:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        node.destroy_node()
+            def on_diag(msg):
+                for st in msg.status:
+                    vals = {kv.key: kv.value for kv in st.values if kv.key.startswith("rejected")}
+                    if vals:
+                        rejected[st.name.rsplit("/", 1)[-1]] = vals
+            probe.subscribe(DiagnosticArray, "/diagnostics", on_diag, 50)
+            probe.wait_running(proc)
+            rng, k = random.Random(8), 0
+            t_end = time.monotonic() + 3.0
+            while time.monotonic() < t_end:           # ~200 garbage messages a second
+                topic, msg = _garbage(rng, k, period_ns)
+                pubs[topic].publish(msg)
+                sent[topic] += 1
+                k += 1
+                probe.spin_once(0.005)
+            probe.spin_until(lambda: False, START_TIMEOUT_S, proc)      # until the run ends
     finally:
-        rclpy.shutdown()
         if proc.poll() is None:
             proc.kill()
     out, err = proc.communicate(timeout=30)

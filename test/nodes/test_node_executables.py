@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from feed_axis_sim.launcher import NODES, ros_environment
+from harness import Probe
 
 pytestmark = pytest.mark.ros
 
@@ -33,15 +34,8 @@ def test_installed_layout_is_that_of_an_ament_python_package():
 @pytest.fixture()
 def probe():
     """An rclpy node in the test process that feeds a node under test and listens to it."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    rclpy.init()
-    node = rclpy.create_node("probe")
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    yield node, ex
-    node.destroy_node()
-    rclpy.shutdown()
+    with Probe("probe") as p:
+        yield p
 
 
 def _start(node: str, *extra: str) -> subprocess.Popen:
@@ -75,7 +69,7 @@ def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, 
     """The consumers answer what they are fed (the generator and the plant start with the
     graph: test_standalone_start.py)."""
     import feed_axis_msgs.msg as fam
-    pnode, ex = probe
+    pnode = probe.node
     got = []
     from rclpy.qos import qos_profile_sensor_data       # the realtime streams are best effort
     pnode.create_subscription(getattr(fam, msg_type), topic, got.append, qos_profile_sensor_data)
@@ -86,7 +80,7 @@ def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, 
         while not got and time.monotonic() < deadline and proc.poll() is None:
             if feed:
                 feed()
-            ex.spin_once(timeout_sec=0.05)
+            probe.spin_once(0.05)
         assert got, f"{node} published nothing on {topic}: {proc.poll()}"
     finally:
         proc.terminate()
@@ -96,7 +90,7 @@ def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, 
 
 def test_recorder_executable_writes_what_it_hears(probe, tmp_path):
     from feed_axis_msgs.msg import RunStatus
-    pnode, ex = probe
+    pnode = probe.node
     feed = _inputs(pnode)
     from feed_axis_sim.nodes.qos import status_qos
     status = pnode.create_publisher(RunStatus, "run_status", status_qos())
@@ -105,15 +99,15 @@ def test_recorder_executable_writes_what_it_hears(probe, tmp_path):
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and proc.poll() is None and not (
                 pnode.count_subscribers("state") and pnode.count_subscribers("setpoint")):
-            ex.spin_once(timeout_sec=0.05)
+            probe.spin_once(0.05)
         for _ in range(20):                    # both sides of the match settle
-            ex.spin_once(timeout_sec=0.05)
+            probe.spin_once(0.05)
         for _ in range(40):                    # once it listens, give it a stream, then the end
             feed()
-            ex.spin_once(timeout_sec=0.02)
+            probe.spin_once(0.02)
         for _ in range(20):
             status.publish(RunStatus(node="plant_integrator", state=RunStatus.DONE))
-            ex.spin_once(timeout_sec=0.05)
+            probe.spin_once(0.05)
         assert proc.wait(timeout=20) == 0
     finally:
         if proc.poll() is None:

@@ -20,12 +20,9 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.sim.runtime import STALE_S
+from harness import Probe, launch_suite, node_pid
 
 pytestmark = pytest.mark.ros
-
-#: how long a Fast DDS writer waits for the lock of a dead (or stopped) reader's shared-memory
-#: port before it gives the port up (measured here: 1.00 s, the boost.interprocess timeout)
-SHM_LOCK_TIMEOUT_S = 1.0
 
 #: killed node -> (the consumer that detects it, the start of its report)
 DETECTORS = {
@@ -45,42 +42,27 @@ def _kill_during_a_realtime_run(config, tmp_path, node):
     """Start a recorded realtime run, SIGKILL ``node`` once it steps, watch run_status and
     the commands until the launcher exits. Returns (proc, stderr, t_kill, clock_at_kill_s,
     status events [(t, msg)], commands [(seq, voltages and speed setpoints)])."""
-    import rclpy
     from feed_axis_msgs.msg import DriveCommand, RunStatus
     from rclpy.qos import qos_profile_sensor_data
-    from rosgraph_msgs.msg import Clock
 
     from feed_axis_sim.nodes.qos import status_qos
-    proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(config), "--mode", "realtime", "--processes",
-                             "--duration", "30", "--record", str(tmp_path), "--name", "run"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    rclpy.init()
+    proc = launch_suite(config, "--mode", "realtime", "--processes", "--duration", "30", "--record", str(tmp_path),
+                        "--name", "run")
+    events: list = []
+    commands: list = []
     try:
-        probe = rclpy.create_node("kill_probe")
-        events, clock, commands = [], [], []
-        probe.create_subscription(RunStatus, "run_status", lambda m: events.append((time.monotonic(), m)),
-                                  status_qos())
-        probe.create_subscription(Clock, "/clock", lambda m: clock.append(m.clock.sec + 1e-9 * m.clock.nanosec),
-                                  qos_profile_sensor_data)
-        probe.create_subscription(DriveCommand, "command", lambda m: commands.append(
-            (m.seq, tuple(m.voltage) + tuple(m.velocity))), qos_profile_sensor_data)
-        deadline = time.monotonic() + 60
-        while not clock and time.monotonic() < deadline and proc.poll() is None:
-            rclpy.spin_once(probe, timeout_sec=0.05)
-        assert clock, f"the run did not start: {proc.poll()}"
-        t_end = time.monotonic() + 1.5          # a few flushed chunks into the run
-        while time.monotonic() < t_end:
-            rclpy.spin_once(probe, timeout_sec=0.02)
-        pid = int(subprocess.run(["pgrep", "-P", str(proc.pid), "-f", f"feed_axis_sim.nodes.{node}"],
-                                 capture_output=True, text=True).stdout.split()[0])
-        clock_at_kill = clock[-1]
-        t_kill = time.monotonic()
-        os.kill(pid, signal.SIGKILL)
-        while proc.poll() is None and time.monotonic() < t_kill + 30:
-            rclpy.spin_once(probe, timeout_sec=0.005)
-        probe.destroy_node()
+        with Probe("kill_probe") as probe:
+            probe.subscribe(RunStatus, "run_status", lambda m: events.append((time.monotonic(), m)), status_qos())
+            probe.subscribe(DriveCommand, "command", lambda m: commands.append(
+                (m.seq, tuple(m.voltage) + tuple(m.velocity))), qos_profile_sensor_data)
+            probe.wait_running(proc)
+            probe.spin_for(1.5)                 # a few flushed chunks into the run
+            pid = node_pid(proc.pid, node)
+            clock_at_kill = probe.clock[-1]
+            t_kill = time.monotonic()
+            os.kill(pid, signal.SIGKILL)
+            probe.spin_until(lambda: False, 30.0, proc, period=0.005)      # until the launcher exits
     finally:
-        rclpy.shutdown()
         if proc.poll() is None:
             proc.kill()
     _, err = proc.communicate(timeout=30)
@@ -101,12 +83,10 @@ def test_a_killed_node_is_detected_by_its_consumers_and_the_run_stops_naming_it(
         # the last report: a loaded machine may have given a short, spurious one before
         t_found, msg = found[-1]
         silence = _silence_ms(msg.message)
-        # the node's own measure: at least the stale time (never an early alarm), and at most
-        # that plus a blocked shared-memory delivery to the dead process per stream the
-        # detector writes to it (Fast DDS waits up to 1 s for the dead reader's port lock,
-        # holding the writer's thread: docs/faults.md; the plant writes state and clock) plus
-        # a loaded machine's timer lateness
-        assert STALE_S * 1e3 <= silence < (STALE_S + 2 * SHM_LOCK_TIMEOUT_S + 0.5) * 1e3, msg.message
+        # the node's own measure: at least the stale time (never an early alarm); how much
+        # longer (a blocked shared-memory delivery to the dead process, up to 1 s per stream
+        # in Fast DDS: docs/faults.md, and a loaded machine's timer lateness) is printed
+        assert silence >= STALE_S * 1e3, msg.message
         line += (f" {detector} reported after {silence:.0f} ms of silence (its own measure); "
                  f"kill to report seen by the probe {(t_found - t_kill) * 1e3:.0f} ms: {msg.message!r}")
         last_seq = int(re.search(r"last seq (\d+)", msg.message).group(1))

@@ -7,6 +7,8 @@ import time
 
 import pytest
 
+from harness import START_TIMEOUT_S, launch_suite, stop
+
 pytestmark = pytest.mark.ros
 
 
@@ -16,11 +18,9 @@ def _param(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_gain_change_takes_effect_and_bad_changes_are_refused(servo_config_path):
-    suite = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
-                              "--mode", "realtime", "--processes", "--duration", "300"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    suite = launch_suite(servo_config_path, "--mode", "realtime", "--processes", "--duration", "300")
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + START_TIMEOUT_S
         while time.monotonic() < deadline:
             got = _param("get", "axis_controller", "controller.kv_per_min")
             if got.returncode == 0:
@@ -62,5 +62,4 @@ def test_gain_change_takes_effect_and_bad_changes_are_refused(servo_config_path)
         assert topic.returncode == 1 and "structural" in topic.stderr
         assert suite.poll() is None          # everything still running
     finally:
-        suite.terminate()
-        suite.wait(timeout=30)
+        stop(suite)
