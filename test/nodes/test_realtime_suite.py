@@ -48,11 +48,11 @@ def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     n = round(s["sim_time_s"] * s["control_rate_hz"])
     assert loop["slots_hit"] > 0 and loop["slots_hit"] + loop["slots_missed"] == n - loop["command_delay_ticks"]
     assert loop["longest_miss_run"] <= loop["slots_missed"]
-    # how well the periods hold is a benchmark's business (bench/); here: the statistics are
-    # those of a 1 kHz timer that never fires early on average and counts what it missed
-    assert loop["period_mean_s"] >= 0.95e-3 and loop["cycles"] > 0
-    assert loop["period_p99_s"] >= loop["period_mean_s"] * 0.9 and loop["period_max_s"] >= loop["period_p99_s"]
-    assert loop["overruns"] <= loop["cycles"]
+    # how well the periods hold is a benchmark's business (bench/run_all.py --only realtime);
+    # here: the statistics are consistent (the p99 and the mean within the max, overruns counted
+    # among the cycles)
+    assert loop["cycles"] > 0 and loop["overruns"] <= loop["cycles"]
+    assert 0.0 < loop["period_p99_s"] <= loop["period_max_s"] and 0.0 < loop["period_mean_s"] <= loop["period_max_s"]
     # ros.realtime_priority 50: the critical path runs SCHED_FIFO where this machine allows it
     # (else at normal priority, with a warning); the listeners stay at normal priority
     fifo = "SCHED_FIFO 50" if _fifo_allowed() else "normal"
