@@ -14,6 +14,7 @@ demo: setup
 
 test: setup
 	@$(VENV)/bin/ruff check -q feed_axis_sim test bench launch
+	@$(VENV)/bin/mypy
 	@$(ENV) $(PY) -m pytest -q test
 
 test-all: setup
