@@ -89,7 +89,7 @@ def _structure_zeta_min(cfg) -> float:
 def test_closed_loop_eigenvalues_have_the_design_margins(cfg, plant):
     # plant.damping is the paper's light damping (first modes 0.003-0.005, docs/gantry.md): the
     # structure's own modes sit close to the unit circle at 1 kHz (|z| = exp(-zeta w T) = 0.999),
-    # so the margins are stated against the structure, not against the 2 % of D.ZETA_FLOOR
+    # so the margins are stated against the structure's own damping, as the bench's verdict is
     m = D.margins(plant)
     assert m["radius"] < 1.0                            # all 48 eigenvalues, 7 bins
     assert m["zeta_min"] >= _structure_zeta_min(cfg)    # no mode less damped than the structure itself
@@ -97,10 +97,10 @@ def test_closed_loop_eigenvalues_have_the_design_margins(cfg, plant):
     assert m["radius_kv_range"] < 1.0                   # kv 625 .. 6025 1/min
 
 
-def test_the_earlier_drive_data_were_not_acceptable(cfg):
-    # 6 mH / k_T 1.6 motors with k_p 0.8, k_i 40: the design check must catch them
+def test_soft_motors_with_weak_velocity_loops_fail_the_design_check(cfg):
+    # 6 mH / k_T 1.6 motors with k_p 0.8, k_i 40 (x, z): the design check must refuse them
     import dataclasses
-    old = {"x": dict(R=0.9, L=0.006, k_T=1.6, k_e=1.6, J_motor=0.0015, J_screw=0.0012, p=0.010),
+    soft = {"x": dict(R=0.9, L=0.006, k_T=1.6, k_e=1.6, J_motor=0.0015, J_screw=0.0012, p=0.010),
            "y": dict(R=0.45, L=0.003, k_T=3.2, k_e=1.6, J_motor=0.0030, J_screw=0.0030, p=0.016),
            "z": dict(R=0.9, L=0.006, k_T=1.6, k_e=1.6, J_motor=0.0015, J_screw=0.0010, p=0.010)}
     gains = {"x": (0.8, 40.0), "y": (2.0, 100.0), "z": (0.8, 40.0)}
@@ -108,7 +108,7 @@ def test_the_earlier_drive_data_were_not_acceptable(cfg):
     for a in "xyz":
         d = getattr(drives, a)
         ctrl = dataclasses.replace(d.controller, kv_per_min=2000.0, k_p=gains[a][0], k_i=gains[a][1])
-        drives = dataclasses.replace(drives, **{a: dataclasses.replace(d, **old[a], controller=ctrl)})
+        drives = dataclasses.replace(drives, **{a: dataclasses.replace(d, **soft[a], controller=ctrl)})
     m = D.margins(D.make_plant(cfg, drives))
     assert not D.acceptable(m)
 
