@@ -29,6 +29,7 @@ class RecordedSetpointStage:
     def __init__(self, bag: str, record_cls: type, rate_hz: int, joint_names: tuple[str, ...]) -> None:
         from feed_axis_sim.bag.errors import BagError
         from feed_axis_sim.bag.reader import iter_messages, topic_types
+        from feed_axis_sim.bag.record_fields import message_to_record
         types = topic_types(bag)
         self.rate_hz = rate_hz
         self.samples: list[Any] = []
@@ -36,12 +37,7 @@ class RecordedSetpointStage:
         sp_topics = [t for t in types if t.rsplit("/", 1)[-1] == "setpoint"]
         traj_topics = [t for t, ty in types.items() if ty == "trajectory_msgs/msg/JointTrajectory"]
         if sp_topics:
-            fields = [f.name for f in dataclasses.fields(record_cls) if f.name != "stamp_ns"]
-            for _, _, msg in iter_messages(bag, sp_topics[:1]):
-                kw = {f: getattr(msg, f) for f in fields}
-                kw = {k: tuple(v.tolist()) if isinstance(v, np.ndarray) else tuple(v) if isinstance(v, list) else v
-                      for k, v in kw.items()}
-                self.samples.append(record_cls(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, **kw))
+            self.samples = [message_to_record(msg, record_cls) for _, _, msg in iter_messages(bag, sp_topics[:1])]
             self.samples.sort(key=lambda r: r.seq)
         elif traj_topics and record_cls is SetpointSample:
             msg = next(iter_messages(bag, traj_topics[:1]))[2]
