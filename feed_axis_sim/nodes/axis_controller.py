@@ -15,7 +15,7 @@ from feed_axis_msgs.msg import DriveCommand, PlantState
 from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node
-from feed_axis_sim.nodes.suite_node import SuiteNode
+from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
@@ -160,7 +160,7 @@ class AxisController(SuiteNode):
         return self.join.n_done >= self.n_ticks
 
     def on_run_end(self) -> None:
-        self.pub_cmd.wait_for_all_acked(Duration(seconds=1.0))
+        self.pub_cmd.wait_for_all_acked(Duration(seconds=FLUSH_S))
         if self.mode == "realtime":
             self.get_logger().info(f"loop: {self.loop.stats()}")
         self.finish(0)

@@ -31,7 +31,7 @@ from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
-from feed_axis_sim.nodes.suite_node import SuiteNode
+from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
@@ -298,8 +298,8 @@ class PlantIntegrator(SuiteNode):
         self.exit_code = code
         if self.status_file:
             self.write_status_file(done=True)
-        self.pub_status.wait_for_all_acked(Duration(seconds=2.0))
-        self.pub_state.wait_for_all_acked(Duration(seconds=2.0))
+        self.pub_status.wait_for_all_acked(Duration(seconds=FLUSH_S))
+        self.pub_state.wait_for_all_acked(Duration(seconds=FLUSH_S))
         self.finish(code)
 
 

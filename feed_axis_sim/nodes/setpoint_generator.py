@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 
 from feed_axis_sim.nodes.cell import CELL_PARAMETERS, CellInterfaces
 from feed_axis_sim.nodes.run import run_node
-from feed_axis_sim.nodes.suite_node import SuiteNode
+from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import LoopTimer
@@ -122,7 +122,7 @@ class SetpointGenerator(SuiteNode):
     def on_run_end(self) -> None:
         if self.cell is not None:
             self.cell.run_ended()
-        self.pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
         self.finish(0)
 
 

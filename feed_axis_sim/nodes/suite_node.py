@@ -34,7 +34,12 @@ from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
 from feed_axis_sim.sim.timebase import seconds
 
-__all__ = ["SuiteNode"]
+__all__ = ["FLUSH_S", "SuiteNode"]
+
+#: how long a finishing node waits for its reliable readers to acknowledge what it published
+#: [s]: at once when they have; a recorder on a loaded machine lags seconds, and what is not
+#: acknowledged when the process leaves is lost to it
+FLUSH_S = 10.0
 
 
 class SuiteNode(SuiteParameters):

@@ -11,7 +11,7 @@ from feed_axis_msgs.msg import PlantState, TcpDeviation
 from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node
-from feed_axis_sim.nodes.suite_node import SuiteNode
+from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
@@ -96,7 +96,7 @@ class TcpDeviationMonitor(SuiteNode):
         return self.join.n_done >= -(-self.n_ticks // self.d_mon)
 
     def on_run_end(self) -> None:
-        self.pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.pub.wait_for_all_acked(Duration(seconds=FLUSH_S))
         self.finish(0)
 
 

@@ -99,8 +99,8 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
     assert origin and origin[0] > 0.0
     # every recorded setpoint is stamped seq x period from the plant's tick 0 (the analysis
     # counts any other stamp as foreign). The stream need not start at seq 0: a generator that
-    # hears RUNNING more than CATCH_UP periods late skips the samples already past (a CI run
-    # started at seq 9), as any late timer does
+    # hears RUNNING more than CATCH_UP periods late skips the samples already past, as any
+    # late timer does (sim/runtime/pacing.py)
     setpoints = analyze(bag)["messages"]["/setpoint"]
     assert setpoints["foreign"] == 0 and setpoints["received"] > 0.5 * 3.0 * s["control_rate_hz"], setpoints
     t_sp = np.array(sorted(sp))

@@ -66,9 +66,11 @@ def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_recor
     """`ros2 run` of each node with the parameter file and its realtime profile as a second
     --params-file: they start in step, end by themselves, and the bag holds every sample the
     nodes published (whether the slots hold is measured by bench/, on an idle machine)."""
+    import json
+
     from feed_axis_sim.bag.reader import read_run
     files = [CONFIG / f"{machine}.yaml", CONFIG / "realtime" / f"{machine}.yaml"]
-    run = ("clock_mode:=realtime", "duration:=2.0")
+    run = ("clock_mode:=realtime", "duration:=2.0", f"status_file:={tmp_path / 'status'}")
     procs = {n: _ros2_run(n, files, *run, cwd=tmp_path) for n in NODES}
     procs[RECORDER] = _ros2_run(RECORDER, files, *run, "record_dir:=bags", "run_name:=rt", cwd=tmp_path)
     res = _finish(procs, timeout=240)
@@ -77,8 +79,10 @@ def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_recor
     hz = {"servo_axis": 250, "stepper_stage": 200, "gantry": 125}[machine]
     states = [m.seq for m in bag.messages["state"]]
     # every state the plant published is in the bag, in order (the plant publishes each
-    # tick it integrates on time; a caught-up tick is a gap in seq, the plant's own)
-    assert states == sorted(set(states)) and 0.5 * 2.0 * hz < len(states) <= 2.0 * hz
+    # tick it integrates on time; a caught-up tick is a gap in seq, the plant's own; how many
+    # a loaded machine catches up is bench/'s business)
+    published = json.loads((tmp_path / "status.plant_integrator.json").read_text())["published"]["state"]
+    assert states == sorted(set(states)) and len(states) == published and 0 < published <= 2.0 * hz
 
 
 def test_a_lockstep_graph_with_a_node_missing_stops_naming_it(tmp_path):
