@@ -6,10 +6,10 @@
 # validated on the rest (the misprinted kv = 2500 row left out of both). The plant is servo_axis.yaml's
 # (catalogue and paper values, k_S_A identified against f1 = 152 Hz); every other value keeps the
 # source its comment gives.
-# RMS of the scaled residuals: fit 0.062, validation 0.049 (1 = a column's span).
-# On this file: tau drops 14.9 % (paper 14.8), the energy rises 38.8 %
+# RMS of the scaled residuals: fit 0.091, validation 0.095 (1 = a column's span).
+# On this file: tau drops 16.5 % (paper 14.8), the energy rises 55.4 %
 # (paper 54.6), the error changes sign 1x (paper once, at ~2690 1/min), C is
-# lowest at 2425 1/min (paper 2725): docs/servo_table1.md.
+# lowest at 2725 1/min (paper 2725): docs/servo_table1.md.
 # Run: feed-axis-sim study servo-kv-sweep config/servo_axis_table1.yaml
 /**:
   ros__parameters:
@@ -85,9 +85,9 @@
       # loop it does not give; those identified against Table 1 (k_FF 0.77, k_p 1.7 V s/rad), with
       # its reference cycle, are in config/servo_axis_table1.yaml (docs/servo_table1.md).
       kv_per_min: 2725.0        # [1/min] paper Table 1 optimum
-      k_FF: 0.778415        # [-] velocity feed-forward: identified against Table 1 (identify servo-table1)
-      k_p: 1.74423          # [V s/rad] velocity-loop P gain (not in the paper): identified against Table 1 (identify servo-table1)
-      k_i: 116.282          # [V/rad] k_p / 15 ms, the integral time of servo_axis.yaml (catalogue tuning, not fitted)
+      k_FF: 0.710213        # [-] velocity feed-forward: identified against Table 1 (identify servo-table1)
+      k_p: 1.43445          # [V s/rad] velocity-loop P gain (not in the paper): identified against Table 1 (identify servo-table1)
+      k_i: 95.6302          # [V/rad] k_p / 15 ms, the integral time of servo_axis.yaml (catalogue tuning, not fitted)
       V_max: 220.0              # [V] PWM amplifier on a 220 V DC bus (rated 172 V at 3000 rpm)
     limits:
       # Soft limits and contour monitoring of the CNC (see feed_axis_sim/control/guard.py).
@@ -99,15 +99,16 @@
       brake_deceleration: 4.0   # [m/s^2] braking ramp after an alarm (= the axis's a_max)
     setpoint:
       # Reference cycle of Table 1 (Fig. 8a is not in the text): standstill at mid-stroke, then
-      # mid-stroke -> mid-stroke + D -> back, jerk-limited; the standstill, travel, feed, acceleration
-      # and jerk identified, the dwell after each move as in servo_axis.yaml (it draws no energy).
-      profile: jerk_limited     # trapezoid | jerk_limited | cubic
+      # mid-stroke -> mid-stroke + D -> back, rapid positioning moves (trapezoid, acceleration-limited);
+      # the standstill, travel and acceleration identified, the dwell after each move as in
+      # servo_axis.yaml (it draws no energy).
+      profile: trapezoid    # rapid positioning, jerk-free (BRISK) acceleration: not fitted
       start: 0.4                # [m] mid-stroke
-      waypoints: [0.408695, 0.4]  # [m] mid-stroke + travel D = 8.695 mm, back to mid-stroke: identified against Table 1 (identify servo-table1)
-      v_max: 0.165436       # [m/s] feed (9.93 m/min): identified against Table 1 (identify servo-table1)
-      a_max: 3.0583         # [m/s^2] identified against Table 1 (identify servo-table1)
-      j_max: 121.086        # [m/s^3] identified against Table 1 (identify servo-table1)
-      initial_dwell: 1.20724  # [s] standstill at mid-stroke before the move, counted in tau: identified against Table 1 (identify servo-table1)
+      waypoints: [0.405509, 0.4]  # [m] mid-stroke + travel D = 5.509 mm, back to mid-stroke: identified against Table 1 (identify servo-table1)
+      v_max: 0.5            # [m/s] rapid traverse 30 m/min (servo_axis.yaml), not reached: the move is acceleration-limited
+      a_max: 2.07438        # [m/s^2] identified against Table 1 (identify servo-table1)
+      j_max: 200            # [m/s^3] servo_axis.yaml's, unused by the trapezoid profile
+      initial_dwell: 1.2186  # [s] standstill at mid-stroke before the move, counted in tau: identified against Table 1 (identify servo-table1)
       dwell: 0.5                # [s]
       repeat: 1
     monitor:

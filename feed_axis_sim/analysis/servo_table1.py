@@ -46,11 +46,12 @@ from feed_axis_sim.analysis.servo_studies import (TABLE1, _servo_machine, cost_f
                                                   loop_spectral_radius, run_closed_loop_many)
 from feed_axis_sim.params import RunConfig, parse_run_config, set_by_name
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
+from feed_axis_sim.typing import FloatArray
 
 __all__ = [
     "MISPRINTED_KV", "ROWS", "FIT_KV", "VALIDATION_KV", "PAPER_SIGNED_ERROR_UM", "SPANS",
     "Unknowns", "Readings", "Table1Model", "Table1Fit",
-    "table1_config", "evaluate", "residuals", "fit_table1", "table1_fit_at", "unknowns_of",
+    "table1_config", "evaluate", "residuals", "cost_residuals", "fit_table1", "table1_fit_at", "unknowns_of",
     "identify_table1", "report_table1", "write_table1_file", "START",
 ]
 
@@ -70,8 +71,8 @@ VALIDATION_KV: tuple[float, ...] = KV[1::2]
 #: against -36, -41 with +5 µm; the zero crossing lies at ≈ 2690 1/min.
 PAPER_SIGNED_ERROR_UM: tuple[float, ...] = tuple(float(r[1]) if r[0] < 2700 else -float(r[1]) for r in ROWS)
 
-#: each column's span in Table 1: the residual scales (τ [s], signed error [µm], energy [kJ])
-SPANS = {"tau_s": 1.548 - 1.319, "error_um": 758.0 + 65.0, "energy_kj": 4.558 - 2.948}
+#: each column's span in Table 1: the residual scales (τ [s], signed error [µm], energy [kJ], C [-])
+SPANS = {"tau_s": 1.548 - 1.319, "error_um": 758.0 + 65.0, "energy_kj": 4.558 - 2.948, "cost": 1.648 - 0.852}
 
 
 @dataclass(frozen=True)
@@ -83,19 +84,19 @@ class Unknowns:
     travel : float
         Reference move from mid-stroke towards the end of stroke [m] (Fig. 8a).
     v_max : float
-        Feed of the move [m/s].
+        Feed of the move [m/s] (None: the file's, the rapid traverse).
     a_max : float
         Acceleration limit [m/s²].
     j_max : float
-        Jerk limit [m/s³].
+        Jerk limit [m/s³] (None: the file's; unused by the trapezoid profile).
     k_FF : float
         Velocity feed-forward gain of Fig. 3 [-].
     """
 
     travel: float
-    v_max: float
+    v_max: float | None
     a_max: float
-    j_max: float
+    j_max: float | None
     k_FF: float
     initial_dwell: float | None = None
     k_p: float | None = None
@@ -191,11 +192,18 @@ class Table1Model:
         return cost_function(np.abs(self.error_um), self.energy_kj, self.tau_s)
 
 
+#: the profile of Table 1's move: a rapid positioning move with jerk-free (BRISK) acceleration, the
+#: CNC's rapid-traverse mode; the short move is acceleration-limited (its peak sqrt(a D) stays below v_max)
+PROFILE = "trapezoid"
+
+
 def table1_config(cfg: RunConfig, u: Unknowns) -> RunConfig:
-    """``cfg`` with the reference cycle and k_FF of ``u``: mid-stroke -> mid-stroke + travel -> back."""
+    """``cfg`` with the reference cycle and k_FF of ``u``: mid-stroke -> mid-stroke + travel -> back,
+    the :data:`PROFILE` move (the file's v_max and j_max where ``u`` leaves them out)."""
     s = cfg.sections
     start = float(s["setpoint"]["start"])
-    for name, value in (("setpoint.waypoints", [start + u.travel, start]), ("setpoint.v_max", u.v_max),
+    for name, value in (("setpoint.profile", PROFILE),
+                        ("setpoint.waypoints", [start + u.travel, start]), ("setpoint.v_max", u.v_max),
                         ("setpoint.a_max", u.a_max), ("setpoint.j_max", u.j_max),
                         ("controller.k_FF", u.k_FF), ("setpoint.initial_dwell", u.initial_dwell),
                         ("controller.k_p", u.k_p),
@@ -291,6 +299,13 @@ def _stack(r: dict[str, np.ndarray]) -> np.ndarray:
     return np.concatenate([r["tau_s"], r["error_um"], r["energy_kj"]])
 
 
+def cost_residuals(model: Table1Model, kv: Sequence[float]) -> np.ndarray:
+    """(C_model - C_paper) / C's span in Table 1 per row of ``kv``; C of eq. (22) over the model's rows."""
+    sel = [model.kv_per_min.index(float(k)) for k in kv]
+    r: FloatArray = (model.cost()[sel] - _paper(kv)["cost"]) / SPANS["cost"]
+    return r
+
+
 def rms(r: dict[str, np.ndarray]) -> float:
     """RMS of the scaled residuals of all three columns [-] (1 = one column span)."""
     return float(np.sqrt(np.mean(_stack(r) ** 2)))
@@ -317,8 +332,12 @@ class Table1Fit:
 
 
 def fit_table1(cfg: RunConfig, start: Unknowns, *, readings: Readings = Readings(), max_nfev: int = 40,
-               fd_step: float = 0.01, log: Any = None) -> Table1Fit:
+               fd_step: float = 0.01, cost_weight: float = 2.0, log: Any = None) -> Table1Fit:
     """Least squares of the scaled residuals of the fit rows over :class:`Unknowns`.
+
+    The objective stacks the three columns' residuals and C of eq. (22) as a fourth column
+    (:func:`cost_residuals`, weighted by ``cost_weight``): C is the table's headline and the
+    only column that sees the energy's rise, ener_min / ener, independently of the scale s.
 
     Trust-region reflective (scipy ``least_squares``) within :func:`_bounds`; the Jacobian by
     forward differences (``fd_step`` in the fit coordinates), its columns stepped in the same
@@ -345,7 +364,7 @@ def fit_table1(cfg: RunConfig, start: Unknowns, *, readings: Readings = Readings
             f = []
             for m in models:
                 s = energy_scale(m)
-                f.append(_stack(residuals(m, FIT_KV, s)))
+                f.append(np.concatenate([_stack(residuals(m, FIT_KV, s)), cost_weight * cost_residuals(m, FIT_KV)]))
             J = np.column_stack([(fi - f[0]) / (zs[i + 1][i] - z[i]) for i, fi in enumerate(f[1:])])
             cache.clear()
             cache[key] = (f[0], J, models[0])
@@ -381,9 +400,10 @@ def unknowns_of(cfg: RunConfig) -> Unknowns:
 #: the error's zero crossing at ≈ 2690 1/min gives α = 1 - k_FF ≈ 0.08 (e ∝ j (α/kv³ -
 #: (1 + α) T_v/kv²) at the setpoint's arrival, T_v ≈ 1.7 ms the shipped velocity loop's lag),
 #: τ's spread the lag tail ln(L/kv)/kv with L = α v / (0.01 D) ≈ 100 1/s, the 758 µm at 625 1/min
-#: a lag of ≈ 0.11 D there: D ≈ 7 mm, v ≈ 0.09 m/s; τ's level 1.32 s the standstill before the
-#: move; j from the -65 µm at 3925 1/min; the velocity loop the file's
-START = Unknowns(travel=0.007, v_max=0.09, a_max=3.0, j_max=500.0, k_FF=0.92, initial_dwell=1.25, k_p=6.0)
+#: a lag of ≈ 0.11 D there: D ≈ 7 mm; τ's level 1.32 s the standstill before the move; the
+#: velocity loop the file's. The move is the trapezoid at the file's rapid traverse (feed and
+#: jerk not fitted: the short move is acceleration-limited and the profile has no jerk limit)
+START = Unknowns(travel=0.007, v_max=None, a_max=3.0, j_max=None, k_FF=0.92, initial_dwell=1.25, k_p=6.0)
 
 
 def _trend(model: Table1Model, tau: np.ndarray | None = None, energy: np.ndarray | None = None,
@@ -448,7 +468,8 @@ def report_table1(cfg: RunConfig, fit: Table1Fit, path: str | Path | None = None
             rows.append({"target": f"{k} ({reading})", "paper": float(paper_trend[k]), "model": v})
     values = {"travel D (mid-stroke to the move's end) [m]": fit.unknowns.travel,
               "setpoint.waypoints[0]": float(cfg.sections["setpoint"]["start"]) + fit.unknowns.travel}
-    values.update({Unknowns.PARAMETERS[n]: float(getattr(fit.unknowns, n)) for n in fit.unknowns.fitted()[1:]})
+    values.update({Unknowns.PARAMETERS[n]: float(getattr(fit.unknowns, n)) for n in fit.unknowns.fitted()
+                   if n != "travel"})
     fitted_cfg = table1_config(cfg, fit.unknowns)
     g = _servo_machine(fitted_cfg).params.controller
     if fit.unknowns.k_i is None:
@@ -505,9 +526,18 @@ def write_table1_file(cfg: RunConfig, fit: Table1Fit, path: str | Path) -> Path:
 
     sub("setpoint", "waypoints", f"[{start + u.travel:.6g}, {start:g}]",
         f"[m] mid-stroke + travel D = {1e3 * u.travel:.4g} mm, back to mid-stroke: {_SOURCE}")
-    sub("setpoint", "v_max", f"{u.v_max:.6g}", f"[m/s] feed ({60 * u.v_max:.3g} m/min): {_SOURCE}")
+    sub("setpoint", "profile", PROFILE, "rapid positioning, jerk-free (BRISK) acceleration: not fitted")
+    if u.v_max is not None:
+        sub("setpoint", "v_max", f"{u.v_max:.6g}", f"[m/s] feed ({60 * u.v_max:.3g} m/min): {_SOURCE}")
+    else:
+        sub("setpoint", "v_max", f"{float(cfg.sections['setpoint']['v_max']):g}",
+            "[m/s] rapid traverse 30 m/min (servo_axis.yaml), not reached: the move is acceleration-limited")
     sub("setpoint", "a_max", f"{u.a_max:.6g}", f"[m/s^2] {_SOURCE}")
-    sub("setpoint", "j_max", f"{u.j_max:.6g}", f"[m/s^3] {_SOURCE}")
+    if u.j_max is not None:
+        sub("setpoint", "j_max", f"{u.j_max:.6g}", f"[m/s^3] {_SOURCE}")
+    else:
+        sub("setpoint", "j_max", f"{float(cfg.sections['setpoint']['j_max']):g}",
+            "[m/s^3] servo_axis.yaml's, unused by the trapezoid profile")
     sub("controller", "k_FF", f"{u.k_FF:.6g}", f"[-] velocity feed-forward: {_SOURCE}")
     if u.initial_dwell is not None:
         sub("setpoint", "initial_dwell", f"{u.initial_dwell:.6g}",
@@ -523,8 +553,9 @@ def write_table1_file(cfg: RunConfig, fit: Table1Fit, path: str | Path) -> Path:
         sub("controller", "k_i", f"{u.k_i:.6g}", f"[V/rad] velocity-loop I gain (not in the paper): {_SOURCE}")
     text = re.sub(r"      # Reference cycle \(the paper's Fig\. 8a is not in the text\).*?\n(      # .*\n)*",
                   "      # Reference cycle of Table 1 (Fig. 8a is not in the text): standstill at mid-stroke, then\n"
-                  "      # mid-stroke -> mid-stroke + D -> back, jerk-limited; the standstill, travel, feed, acceleration\n"
-                  "      # and jerk identified, the dwell after each move as in servo_axis.yaml (it draws no energy).\n",
+                  "      # mid-stroke -> mid-stroke + D -> back, rapid positioning moves (trapezoid, acceleration-limited);\n"
+                  "      # the standstill, travel and acceleration identified, the dwell after each move as in\n"
+                  "      # servo_axis.yaml (it draws no energy).\n",
                   text)
     out = Path(path)
     out.write_text(text)

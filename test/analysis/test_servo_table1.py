@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 TABLE1_FILE = ROOT / "config" / "servo_axis_table1.yaml"
 
 #: RMS of the scaled residuals of the shipped file, measured when identify wrote it
-RMS_FIT, RMS_VALIDATION = 0.0621, 0.0493
+RMS_FIT, RMS_VALIDATION = 0.0912, 0.0946
 #: Table 1's trends (the paper's columns): τ 1.548 -> 1.319 s, energy 2.948 -> 4.558 kJ
 PAPER_TAU_DROP = (1.548 - 1.319) / 1.548          # 14.8 %
 PAPER_ENERGY_RISE = 4.558 / 2.948 - 1.0           # 54.6 %
@@ -105,7 +105,7 @@ def test_definitions_on_a_synthetic_run():
 
 def test_shipped_file_states_every_identified_value_and_its_source():
     text = TABLE1_FILE.read_text()
-    for key in ("waypoints:", "v_max: 0.16", "a_max:", "j_max:", "initial_dwell:", "k_FF:", "k_p:"):
+    for key in ("waypoints:", "a_max:", "initial_dwell:", "k_FF:", "k_p:"):
         line = next(ln for ln in text.splitlines() if ln.strip().startswith(key))
         assert "identified against Table 1" in line, line
     # the plant is the everyday file's: catalogue and paper values, k_S_A identified against f1
@@ -120,6 +120,13 @@ def test_shipped_file_states_every_identified_value_and_its_source():
         a["controller"]["k_p"] / a["controller"]["k_i"], rel=1e-5)
     # the everyday file keeps its own controller and says why
     assert "servo_axis_table1.yaml" in (ROOT / "config" / "servo_axis.yaml").read_text()
+    # Table 1's move is a rapid positioning move (jerk-free acceleration) at the everyday file's
+    # rapid traverse, which the short move never reaches: the feed and the jerk are not fitted
+    sa, sb = a["setpoint"], b["setpoint"]
+    assert sb["profile"] == T.PROFILE == "trapezoid"
+    assert sb["v_max"] == sa["v_max"] and sb["j_max"] == sa["j_max"]
+    travel = sb["waypoints"][0] - sb["start"]
+    assert (sb["a_max"] * travel) ** 0.5 < sb["v_max"]
 
 
 def test_shipped_file_residuals_both_halves(shipped):
@@ -131,8 +138,8 @@ def test_shipped_file_residuals_both_halves(shipped):
     # the validation half is as good as the fit half: the fit does not over-fit its rows
     assert shipped.rms_validation <= 1.2 * shipped.rms_fit
     # the energy level this plant does not reach on the fitted cycle: the paper's axis draws
-    # ~40x (Table 1: 2.9-4.6 kJ per cycle)
-    assert 30.0 < shipped.energy_scale < 60.0
+    # ~75x (Table 1: 2.9-4.6 kJ per cycle)
+    assert 60.0 < shipped.energy_scale < 90.0
 
 
 def test_fitted_loop_is_stable_over_the_sweep(table1_cfg):
@@ -143,7 +150,7 @@ def test_fitted_loop_is_stable_over_the_sweep(table1_cfg):
 
 def test_tau_falls_within_25pct_of_the_papers_drop(sweep):
     # Table 1: τ 1.548 -> 1.319 s, -14.8 %, falling to 5725 1/min, then equal (1.319, 1.319 s
-    # as printed, to 1 ms). The model's falls to 5725 1/min (1.32091 s) and rises by 2.5 µs at
+    # as printed, to 1 ms). The model's falls to 5725 1/min (1.31323 s) and rises by 26 µs at
     # 6025: flat at the table's printing, as the paper's
     tau = _col(sweep, "tau_s")
     assert np.all(np.diff(tau[:-1]) < 0)
@@ -158,9 +165,8 @@ def test_energy_rises_with_kv(sweep):
     assert np.all(np.diff(E[:-2]) > 0) and E[-1] > 1.3 * E[0]
 
 
-@pytest.mark.xfail(strict=True, reason="energy rises 38.8 % on the fitted file, the paper's 54.6 % "
-                   "(Table 1: 2.948 -> 4.558 kJ) +-25 % asks for 41-68 % (docs/servo_table1.md)")
 def test_energy_rise_within_25pct_of_the_paper(sweep):
+    # Table 1: 2.948 -> 4.558 kJ, +54.6 %; the fitted file: +55.4 %
     E = _col(sweep, "energy_kj")
     assert abs((E[-1] / E[0] - 1.0) / PAPER_ENERGY_RISE - 1.0) <= 0.25
 
@@ -185,9 +191,8 @@ def test_optimum_interior_and_within_300_of_2725(sweep):
     assert abs(sweep["optimal_kv_per_min"] - 2725.0) <= 300.0
 
 
-@pytest.mark.xfail(strict=True, reason="C within 0.1 of Table 1's in 8 of 19 rows on the fitted file "
-                   "(docs/servo_table1.md)")
 def test_cost_within_01_in_most_rows(sweep):
+    # Table 1's C column (eq. 22); the fitted file: within 0.1 in 17 of the 19 rows
     c = _col(sweep, "cost")
     ok = [abs(ci - r["cost_printed"]) <= 0.1 for ci, r in zip(c, sweep["paper_rows"]) if r["kv_per_min"] != 2500]
     assert sum(ok) > len(ok) / 2
