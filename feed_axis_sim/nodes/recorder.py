@@ -62,9 +62,9 @@ class Recorder(SuiteNode):
             self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
                                  compression=self.cfg.recording.compression)
         except BagError as err:
-            # one line and exit 3 (a bag problem); run_node sees the node finished and ends it
+            # one line and the bag code; run_node sees the node finished and ends it
             self.get_logger().error(str(err))
-            self.finish(3)
+            self.finish(exit_codes.BAG)
             return
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
