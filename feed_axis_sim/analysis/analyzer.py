@@ -29,6 +29,7 @@ from feed_axis_sim.analysis.streaming import PLOT_POINTS, Decimator, RunningStat
 from feed_axis_sim.bag.columns import BlockDecoder, ColumnBlock, RawMessage
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.reader import ReadState, iter_payloads
+from feed_axis_sim.sim.timebase import period_ns, seconds
 
 __all__ = ["Analysis", "analyze", "analyze_run", "analyze_records", "json_safe", "topic_base",
            "SCHEMA", "BLOCK", "REORDER_WINDOW", "PRIORITY", "MAX_LISTED_MOVES"]
@@ -96,7 +97,7 @@ class _Analyzer:
                       ("tcp_deviation", "monitor_hz")):
             rate = info.rate(hz)
             if rate:
-                self.tick_ns[b] = 1_000_000_000 // int(rate)       # as stamp_ns
+                self.tick_ns[b] = period_ns(int(rate))
         self.size: dict[str, int] = {}
         self.foreign: dict[str, int] = {}
         band = settle_band if settle_band is not None else info.param("monitor.tolerance")
@@ -219,7 +220,7 @@ class _Analyzer:
             pos = blk.col("ideal_position").reshape(-1, 1)
             count = blk.col("pulse_count").astype(np.int64)
             freq = blk.col("pulse_frequency_hz")
-            ts = t * 1e-9
+            ts = seconds(t)
             mov = np.zeros(n, dtype=bool)
             last = self._pulse_last
             for k in range(n):   # pulses are rare events: a Python loop is cheap here
@@ -262,7 +263,7 @@ class _Analyzer:
             self.t_first = int(t[0])
             self.state_machine = str(getattr(blk.first, "machine", ""))
         if self.dt is None:
-            self.dt = float(np.median(np.diff(t))) * 1e-9 if n > 1 else 1e-3
+            self.dt = seconds(float(np.median(np.diff(t)))) if n > 1 else 1e-3
         self.t_last = int(t[-1])
         dt = self.dt
         fb, load, vel, cur, trq, pw = (blk.col(f).reshape(n, -1) for f in (
@@ -286,7 +287,7 @@ class _Analyzer:
             if self.E_plant_prev is not None and cum.shape[1] == self.E_plant_prev.shape[0]:
                 e_tick = np.diff(np.vstack([self.E_plant_prev, cum]), axis=0).sum(axis=1)
                 self.E_plant_prev = cum[-1].copy()
-        series: dict[str, np.ndarray] = {"state.t_s": (t - self.t_first) * 1e-9}
+        series: dict[str, np.ndarray] = {"state.t_s": seconds(t - self.t_first)}
         for name, arr in (("axis_position", fb), ("load_position", load), ("axis_velocity", vel),
                           ("motor_current", cur), ("motor_torque", trq), ("electrical_power", pw)):
             for j in range(arr.shape[1]):
@@ -445,7 +446,7 @@ class _Analyzer:
             self.t_tcp = [int(t[0])]
         self.t_tcp[1:] = [int(t[-1])]
         t0 = self.t_first if self.t_first is not None else self.t_tcp[0]
-        series = {"tcp.t_s": (t - t0) * 1e-9}
+        series = {"tcp.t_s": seconds(t - t0)}
         for j in range(dev.shape[1]):
             series[f"tcp.deviation[{j}]"] = dev[:, j]
         series["tcp.tolerance"] = tol
@@ -470,7 +471,7 @@ class _Analyzer:
             rates["control_hz"] = round(1.0 / dt, 6)
         t_first = self.t_first if self.t_first is not None else 0
         sim_time = (None if self.t_first is None or self.t_last is None
-                    else (self.t_last - self.t_first) * 1e-9 + (dt or 0.0))
+                    else seconds(self.t_last - self.t_first) + (dt or 0.0))
         out: dict[str, Any] = {
             "schema": SCHEMA,
             "machine": machine,
@@ -496,8 +497,8 @@ class _Analyzer:
         for i in range(na):
             for mv in self.done_moves[i]:
                 move_list.append({
-                    "axis": i, "start_s": mv.start_s - t_first * 1e-9,
-                    "end_s": None if mv.end_s is None else mv.end_s - t_first * 1e-9,
+                    "axis": i, "start_s": mv.start_s - seconds(t_first),
+                    "end_s": None if mv.end_s is None else mv.end_s - seconds(t_first),
                     "distance_m": None if mv.end_pos is None else mv.end_pos - mv.start_pos,
                     "settle_time_s": mv.settle,
                     "settle_after_end_s": (None if mv.settle is None or mv.end_s is None
@@ -515,7 +516,7 @@ class _Analyzer:
         if self.dev.n:
             monitor_hz = info.rate("monitor_hz")
             period = (1.0 / monitor_hz if monitor_hz
-                      else ((self.t_tcp[-1] - self.t_tcp[0]) * 1e-9 / max(self.dev.n - 1, 1)))
+                      else (seconds(self.t_tcp[-1] - self.t_tcp[0]) / max(self.dev.n - 1, 1)))
             over = self.dev_over if self.dev_over is not None else np.zeros(0)
             out["tcp_deviation"] = {
                 "peak_m": self.dev.peak_list(), "p2p_m": self.dev.p2p_list(), "rms_m": self.dev.rms_list(),

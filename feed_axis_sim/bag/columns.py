@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from feed_axis_sim.bag.cdr import CDR_LE, little_endian
-from feed_axis_sim.sim.timebase import to_ns
+from feed_axis_sim.sim.timebase import NS_PER_S, to_ns
 
 __all__ = ["CdrLayout", "ColumnBlock", "RawMessage", "BlockDecoder", "stamp_of", "columns_of",
            "UnsupportedLayout"]
@@ -199,7 +199,7 @@ class ColumnBlock:
     def stamps(self) -> np.ndarray:
         """(n,) header stamps [ns], int64."""
         if self._cols is not None:
-            return (self._cols["header.stamp.sec"].astype(np.int64) * 1_000_000_000
+            return (self._cols["header.stamp.sec"].astype(np.int64) * NS_PER_S
                     + self._cols["header.stamp.nanosec"].astype(np.int64))
         assert self._objs is not None
         return np.array([stamp_of(m) for m in self._objs], dtype=np.int64)

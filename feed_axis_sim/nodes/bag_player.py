@@ -22,6 +22,7 @@ from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.reader import iter_raw, topic_types
 from feed_axis_sim.sim.timebase import split_ns
 from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.sim.timebase import seconds
 
 
 def message_class(msgtype: str) -> type:
@@ -71,7 +72,7 @@ class BagPlayer(Node):
         for topic, _, t, raw in iter_raw(self.bag, self.topics):
             if t0_bag is None:
                 t0_bag = t
-            due = t0_wall + (t - t0_bag) * 1e-9 / self.rate
+            due = t0_wall + seconds(t - t0_bag) / self.rate
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)

@@ -29,6 +29,7 @@ from feed_axis_sim.control.trajectory import MoveLimits, SetpointMux, Trajectory
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
 from feed_axis_sim.typing import FloatArray
+from feed_axis_sim.sim.timebase import period_ns, seconds, stamp_of, to_ns
 
 #: the streams the cell watches: best effort, latest values
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -48,7 +49,7 @@ def _positive_length(value: Any) -> str | None:
 
 def to_seconds(stamp_or_duration: Any) -> float:
     """[s] A builtin_interfaces Time or Duration."""
-    return float(stamp_or_duration.sec + stamp_or_duration.nanosec * 1e-9)
+    return seconds(to_ns(stamp_or_duration.sec, stamp_or_duration.nanosec))
 
 
 def machine_limits(machine: Any, n_axes: int) -> MoveLimits:
@@ -149,7 +150,7 @@ class CellInterfaces:
     def __init__(self, node: Any) -> None:
         self.node, self.MoveAxes = node, MoveAxes
         self.hz = node.rates.setpoint_hz
-        self.period_ns = 1_000_000_000 // self.hz
+        self.period_ns = period_ns(self.hz)
         s0 = node.stage.sample(0)
         self.axes = tuple(s0.axis_names)
         self.joint_names = tuple(node.cfg.ros.joint_names)
@@ -239,7 +240,7 @@ class CellInterfaces:
         try:
             T, P, V, A = trajectory_arrays(msg, self.joint_names, self.mux.last[0])
             stamp = to_seconds(msg.header.stamp)
-            ros_now = node.get_clock().now().nanoseconds * 1e-9
+            ros_now = seconds(node.get_clock().now().nanoseconds)
             origin = t_now - (ros_now - stamp) if stamp > 0 else t_now    # on the generator's clock
             T_abs = T + origin
             if self.mux.stopped:          # waits for START, then timed from START
@@ -269,7 +270,7 @@ class CellInterfaces:
 
     def on_joint_states(self, msg: Any) -> None:
         if len(msg.position) == len(self.axes):
-            self.state = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+            self.state = (stamp_of(msg),
                           np.asarray(msg.position, float))
 
     def on_drive_command(self, msg: Any) -> None:

@@ -30,6 +30,7 @@ from feed_axis_sim.sim.runtime.lookahead import Lookahead
 from feed_axis_sim.sim.runtime.pacing import SamplesDue
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.timebase import period_ns, seconds, to_ns
+from feed_axis_sim.sim.timebase import NS_PER_S
 
 
 class SetpointGenerator(SuiteNode):
@@ -73,7 +74,7 @@ class SetpointGenerator(SuiteNode):
         if self.mode == "lockstep":
             self.lookahead.publish_ahead(0, self.publish_sample)
         else:
-            self.samples.start(int(round(origin * 1e9)))
+            self.samples.start(int(round(origin * NS_PER_S)))
             if self.cell is not None:
                 self.cell.start()
             self.on_tick()          # the first samples now: state 0 is on its way already

@@ -15,6 +15,7 @@ from feed_axis_sim.models.base import Plant
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
+from feed_axis_sim.sim.timebase import seconds
 
 if TYPE_CHECKING:     # the plant's module is imported when a gantry is built, not with the registry
     from feed_axis_sim.models.gantry_plant import GantryPlant
@@ -49,7 +50,7 @@ class GantrySetpointStage:
 
     def sample(self, j: int) -> SetpointSample:
         ns = stamp_ns(j, self.rate_hz)
-        t = ns * 1e-9
+        t = seconds(ns)
         pos, vel, acc = list(self.start), [0.0] * 3, [0.0] * 3
         for i, prof in self.profiles.items():
             pos[i], vel[i], acc[i] = prof.sample(t)

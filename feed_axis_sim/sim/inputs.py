@@ -35,6 +35,7 @@ import numpy.typing as npt
 
 from feed_axis_sim.sim.records import CommandSample, PulseTrainSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import speed_channels
+from feed_axis_sim.sim.timebase import period_ns
 
 __all__ = ["InputCheck", "SequenceCheck"]
 
@@ -76,7 +77,7 @@ class InputCheck:
         ref = stage.observe(stage.initial_state(), np.zeros(stage.n_inputs), 0, rates.control_hz)
         # every stream stamps sample k with k periods (stamp_ns): a stamp that does not match
         # its seq is not from this machine's schedule (and a wild seq cannot pose as one)
-        self.tick_ns = {"setpoint": 1_000_000_000 // rates.setpoint_hz, "control": 1_000_000_000 // rates.control_hz}
+        self.tick_ns = {"setpoint": period_ns(rates.setpoint_hz), "control": period_ns(rates.control_hz)}
         self.state_lengths = {k: int(np.size(v)) for k, v in ref.fields().items() if isinstance(v, np.ndarray)}
 
     def setpoint(self, sp: SetpointSample | PulseTrainSample) -> str:

@@ -8,6 +8,7 @@ import numpy as np
 
 from feed_axis_sim.sim.records import SetpointSample
 from feed_axis_sim.sim.stages import stamp_ns
+from feed_axis_sim.sim.timebase import seconds, to_ns
 
 __all__ = ["RecordedSetpointStage", "own_or_recorded", "recorded_stage"]
 
@@ -55,7 +56,7 @@ class RecordedSetpointStage:
         """Setpoint sample j: a record of the machine's setpoint type."""
         if self.trajectory is not None:
             ns = stamp_ns(j, self.rate_hz)
-            x, v, a = self.trajectory.sample(ns * 1e-9)
+            x, v, a = self.trajectory.sample(seconds(ns))
             return SetpointSample(ns, j, self.trajectory.axes, x, v, a)
         # past the recording's end the last setpoint is held (the axis stays where it was sent)
         last = self.samples[min(j, len(self.samples) - 1)]
@@ -75,7 +76,7 @@ class _JointTrajectoryProfile:
         if missing:
             raise BagError(f"the JointTrajectory has no joint {missing[0]!r} (ros.joint_names: {list(joint_names)})")
         cols = [names.index(j) for j in joint_names]
-        t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+        t = np.array([seconds(to_ns(p.time_from_start.sec, p.time_from_start.nanosec)) for p in msg.points])
         X = np.array([[p.positions[c] for c in cols] for p in msg.points], dtype=float)
         V = np.array([[p.velocities[c] if len(p.velocities) else 0.0 for c in cols] for p in msg.points], dtype=float)
         if len(t) < 2 or np.any(np.diff(t) <= 0) or not (np.all(np.isfinite(X)) and np.all(np.isfinite(V))):

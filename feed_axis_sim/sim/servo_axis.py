@@ -15,6 +15,7 @@ from feed_axis_sim.params import ParameterError, RunConfig
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
+from feed_axis_sim.sim.timebase import seconds
 
 __all__ = ["ServoAxisConfig", "ServoAxisMachine", "ServoControllerStage", "ServoMonitorStage", "ServoSetpointStage"]
 
@@ -25,7 +26,7 @@ class ServoSetpointStage:
 
     def sample(self, j: int) -> SetpointSample:
         ns = stamp_ns(j, self.rate_hz)
-        x, v, a = self.cycle.sample(ns * 1e-9)
+        x, v, a = self.cycle.sample(seconds(ns))
         return SetpointSample(ns, j, self.axis, (x,), (v,), (a,))
 
 

@@ -11,13 +11,14 @@ import numpy as np
 from feed_axis_sim.control.cascade import CascadeController, CascadeGains
 from feed_axis_sim.models.base import Plant
 from feed_axis_sim.sim.records import CommandSample, StateSample
+from feed_axis_sim.sim.timebase import tick_stamp_ns
 
 __all__ = ["DriveVelocityLoops", "PlantStage", "speed_channels", "stamp_ns"]
 
 
 def stamp_ns(tick: int, rate_hz: int) -> int:
     """Integer-nanosecond stamp of tick ``tick`` at ``rate_hz`` (exact for rates dividing 1 GHz)."""
-    return tick * (1_000_000_000 // rate_hz)
+    return tick_stamp_ns(tick, rate_hz)
 
 
 class DriveVelocityLoops:

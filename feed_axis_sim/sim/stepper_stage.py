@@ -13,6 +13,7 @@ from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
 from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
+from feed_axis_sim.sim.timebase import seconds
 
 __all__ = ["PulseSetpointParams", "StepperDriverStage", "StepperMonitorStage", "StepperSetpointStage",
            "StepperStageMachine"]
@@ -39,7 +40,7 @@ class StepperSetpointStage:
 
     def sample(self, j: int) -> PulseTrainSample:
         ns = stamp_ns(j, self.rate_hz)
-        n = self.train.count_at(ns * 1e-9)
+        n = self.train.count_at(seconds(ns))
         return PulseTrainSample(ns, j, self.train.frequency, n, self.train.direction, self.microsteps,
                                 float(ideal_position(n, self.lead, microsteps=self.microsteps)))
 
@@ -52,7 +53,7 @@ class StepperDriverStage:
 
     def update(self, sp: PulseTrainSample, st: StateSample) -> CommandSample:
         currents = st.x[0:2]
-        u = self.driver.update(sp.pulse_count, st.stamp_ns * 1e-9, currents)
+        u = self.driver.update(sp.pulse_count, seconds(st.stamp_ns), currents)
         return CommandSample(st.stamp_ns, st.seq, ("u_a", "u_b"), (float(u[0]), float(u[1])), False, 0)
 
     def report(self) -> dict[str, Any]:

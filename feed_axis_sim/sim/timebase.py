@@ -7,7 +7,11 @@ rounding, the same everywhere, which keeps lockstep and batch equal bit for bit)
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, overload
+
+import numpy as np
+
+from feed_axis_sim.typing import FloatArray
 
 __all__ = ["NS_PER_S", "period_ns", "tick_stamp_ns", "seconds", "to_ns", "split_ns", "stamp_of"]
 
@@ -24,8 +28,12 @@ def tick_stamp_ns(tick: int, rate_hz: int) -> int:
     return tick * period_ns(rate_hz)
 
 
+@overload
+def seconds(ns: int | float | np.integer[Any] | np.floating[Any]) -> float: ...
+@overload
+def seconds(ns: np.ndarray[Any, Any]) -> FloatArray: ...
 def seconds(ns: Any) -> Any:
-    """ns -> s for an int or an integer array (float64)."""
+    """ns -> s [s] of an int (a float) or of an integer array (float64, same shape)."""
     return ns * 1e-9
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.sim.timebase import NS_PER_S
 
 __all__ = ["StatusSource"]
 
@@ -33,5 +34,5 @@ class StatusSource:
             [s] Realtime: the plant's tick 0 on the loop clock (0: not given).
         """
         self.seq += 1
-        return StatusSample(int(round(sim_time * 1e9)), self.seq, self.node, self.machine, self.mode,
+        return StatusSample(int(round(sim_time * NS_PER_S)), self.seq, self.node, self.machine, self.mode,
                             state, sim_time, wall, cycles, message, origin)
