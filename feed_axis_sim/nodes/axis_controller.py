@@ -16,7 +16,7 @@ from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
+from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.runtime.alarm import DriveAlarm
@@ -62,19 +62,16 @@ class AxisController(SuiteNode):
             self.create_timer(WATCHDOG_S, self.on_watchdog)
 
     def on_setpoint(self, msg: Any) -> None:
-        sp = msg_to_record(msg, self.setpoint_record)
-        reason = self.check.setpoint(sp) or self.in_sequence(self.seq_setpoint, sp.seq, 1.0 / self.rates.setpoint_hz)
-        if reason:
-            self.reject("setpoint", reason)
+        sp = self.accept("setpoint", msg, self.setpoint_record, self.check.setpoint, self.seq_setpoint,
+                         1.0 / self.rates.setpoint_hz)
+        if sp is None:
             return
         self.fresh("setpoint")
         self.join.add_setpoint(sp)
 
     def on_state(self, msg: PlantState) -> None:
-        st = msg_to_record(msg, StateSample)
-        reason = self.check.state(st) or self.in_sequence(self.seq_state, st.seq, self.rates.control_period)
-        if reason:
-            self.reject("state", reason)
+        st = self.accept("state", msg, StateSample, self.check.state, self.seq_state, self.rates.control_period)
+        if st is None:
             return
         self.progressed()
         self.fresh("state")

@@ -32,7 +32,7 @@ from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
+from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.pacing import PeriodsDue
@@ -198,10 +198,8 @@ class PlantIntegrator(SuiteNode):
         return True
 
     def on_command(self, msg: DriveCommand) -> None:
-        cmd = msg_to_record(msg, CommandSample)
-        reason = self.check.command(cmd) or self.in_sequence(self.seq_cmd, cmd.seq, self.rates.control_period)
-        if reason:
-            self.reject("command", reason)
+        cmd = self.accept("command", msg, CommandSample, self.check.command, self.seq_cmd, self.rates.control_period)
+        if cmd is None:
             return
         if self.mode == "realtime":
             self.slots.put(cmd)         # after its slot: dropped and counted, never applied late

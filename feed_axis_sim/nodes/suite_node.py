@@ -11,7 +11,7 @@ import gc
 import json
 import os
 import time
-from typing import Any
+from typing import Any, Callable
 
 import feed_axis_msgs.msg as fam
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -19,7 +19,7 @@ from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
-from feed_axis_sim.nodes.conversion import record_to_msg
+from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
 from feed_axis_sim.nodes.qos import status_qos
 from feed_axis_sim.nodes.scheduling import REALTIME_CRITICAL, scheduling, set_realtime_priority
@@ -268,6 +268,18 @@ class SuiteNode(SuiteParameters):
         newest = (None if self.mode != "realtime" or self.run_origin is None
                   else newest_seq(now, self.run_origin, period))
         return check.accept(seq, now, newest)
+
+    def accept(self, topic: str, msg: Any, record_cls: type, check: Callable[[Any], str],
+               seq_check: SequenceCheck | None, period: float) -> Any | None:
+        """The record of an incoming ``msg`` of ``topic`` if the edge takes it: ``check`` (the
+        values, :class:`~feed_axis_sim.sim.inputs.InputCheck`) and :meth:`in_sequence` (``seq_check``,
+        a stream of ``period`` [s]); else None, rejected (counted, warned)."""
+        rec = msg_to_record(msg, record_cls)
+        reason = check(rec) or self.in_sequence(seq_check, rec.seq, period)
+        if reason:
+            self.reject(topic, reason)
+            return None
+        return rec
 
     def _on_status(self, msg: Any) -> None:
         if msg.node == "plant_integrator" and msg.state == StatusSample.RUNNING:

@@ -47,7 +47,8 @@ def _finish(procs: dict[str, subprocess.Popen], timeout: float) -> dict[str, tup
 def test_nodes_started_one_by_one_run_a_lockstep_run_equal_to_batch(machine, duration, tmp_path):
     cfg = CONFIG / f"{machine}.yaml"
     run = ("clock_mode:=lockstep", f"duration:={duration}")
-    procs = {n: _ros2_run(n, cfg, *run, cwd=tmp_path) for n in NODES}
+    # record:=true: every writer waits for the recorder before tick 0, whenever its process comes up
+    procs = {n: _ros2_run(n, cfg, *run, "record:=true", cwd=tmp_path) for n in NODES}
     procs[RECORDER] = _ros2_run(RECORDER, cfg, *run, "record_dir:=bags", "run_name:=standalone", cwd=tmp_path)
     res = _finish(procs, timeout=240)
     assert all(code == 0 for code, _ in res.values()), {n: (c, log[-800:]) for n, (c, log) in res.items() if c}
@@ -71,7 +72,7 @@ def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_recor
     from feed_axis_sim.bag.reader import read_run
     files = [CONFIG / f"{machine}.yaml", CONFIG / "realtime" / f"{machine}.yaml"]
     run = ("clock_mode:=realtime", "duration:=2.0", f"status_file:={tmp_path / 'status'}")
-    procs = {n: _ros2_run(n, files, *run, cwd=tmp_path) for n in NODES}
+    procs = {n: _ros2_run(n, files, *run, "record:=true", cwd=tmp_path) for n in NODES}
     procs[RECORDER] = _ros2_run(RECORDER, files, *run, "record_dir:=bags", "run_name:=rt", cwd=tmp_path)
     res = _finish(procs, timeout=240)
     assert all(code == 0 for code, _ in res.values()), {n: (c, log[-800:]) for n, (c, log) in res.items() if c}
