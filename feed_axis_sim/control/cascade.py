@@ -257,6 +257,16 @@ class CascadeController:
         self._W = np.zeros((4, 1))
         self._V = np.zeros(1)
         self._sat = np.zeros(1, dtype=np.bool_)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Each compiled loop once on scratch arrays: a process's first call loads numba's cache
+        (or compiles, 0.2 s to seconds), which must happen at start-up, not in the first control
+        period of a realtime run. The integrator is untouched."""
+        W, V, sat, I = np.zeros((4, 1)), np.zeros(1), np.zeros(1, dtype=np.bool_), np.zeros(1)
+        _speed_reference(self.params.table, W, V)
+        _velocity_loop(self.params.table, self.T, I, W, V, sat)
+        _cascade(self.params.table, self.T, I, W, V, sat)
 
     @property
     def gains(self) -> CascadeGains:
