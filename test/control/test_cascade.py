@@ -38,3 +38,19 @@ def test_current_limit_is_a_voltage_window_around_the_back_emf():
     c = CascadeController(_gains(), 0.0016, 1e-3, R=0.9, k_e=0.5, i_max=10.0)
     out = c.update(x_ref=1.0, v_set=0.0, x_meas=0.0, omega=100.0)
     assert out.voltage == pytest.approx(0.5 * 100.0 + 0.9 * 10.0) and out.saturated
+
+
+def test_a_new_controller_has_loaded_its_compiled_loops():
+    # a realtime node builds its controller before tick 0; the first call of a compiled loop
+    # in a process loads numba's cache (a fraction of a second), which must not fall into the
+    # first control period. A fresh process: nothing is loaded before the construction.
+    import subprocess
+    import sys
+    code = ("from feed_axis_sim.control import cascade as C\n"
+            "loops = (C._speed_reference, C._velocity_loop, C._cascade)\n"
+            "assert not any(f.signatures for f in loops)\n"
+            "C.CascadeController(C.CascadeGains(kv_per_min=2725.0, k_FF=1.0, k_p=6.0, k_i=400.0, V_max=300.0),"
+            " h=0.005 / 6.283185307179586, T=1e-3)\n"
+            "assert all(f.signatures for f in loops)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
