@@ -3,7 +3,7 @@ composed container start these nodes (no rclpy here)."""
 from __future__ import annotations
 
 __all__ = ["NODES", "RECORDER", "CONTAINER", "NODE_CLASSES", "OFF_CRITICAL_PATH", "CONSUMERS", "PRODUCERS",
-           "nodes_of_run"]
+           "nodes_of_run", "run_peers", "awaits_publisher"]
 
 #: every machine's nodes, in start order; the recorder is added when the run records
 NODES = ("setpoint_generator", "axis_controller", "plant_integrator", "tcp_deviation_monitor")
@@ -33,3 +33,20 @@ PRODUCERS = {"setpoint": "setpoint_generator", "state": "plant_integrator", "com
 def nodes_of_run(record: bool) -> tuple[str, ...]:
     """The nodes a run starts."""
     return NODES + ((RECORDER,) if record else ())
+
+
+def run_peers(wait_for: str, recording: bool) -> tuple[str, ...]:
+    """The nodes a run's start waits for: the comma-separated ``wait_for`` if given, else the
+    machine's nodes and, when the run records (or a recorder is on the graph), the recorder."""
+    explicit = tuple(n for n in wait_for.split(",") if n)
+    return explicit or nodes_of_run(recording)
+
+
+def awaits_publisher(topic: str, mode: str, peers: tuple[str, ...]) -> bool:
+    """Does a subscription to ``topic`` wait, before its node says ready, until it has matched
+    a publisher? A DDS reader drops the samples of a writer it has not discovered yet, and
+    discovery is matched on each side separately (a lost announcement is repaired on the next
+    heartbeat, seconds later on a busy machine). In lockstep every subscription waits; in
+    realtime those whose producer is one of the run's ``peers``, so an input from outside the
+    run (a cell's own node, started later) does not hold the start."""
+    return mode == "lockstep" or PRODUCERS.get(topic) in peers

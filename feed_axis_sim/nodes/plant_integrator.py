@@ -28,7 +28,6 @@ from sensor_msgs.msg import JointState
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.control.cascade import CascadeGains
-from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
@@ -37,7 +36,7 @@ from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
-from feed_axis_sim.sim.timebase import seconds, split_ns
+from feed_axis_sim.sim.timebase import period_ns, seconds, split_ns
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
 
@@ -73,7 +72,7 @@ class PlantIntegrator(SuiteNode):
         # lockstep: the commands come in order, each once; realtime: increasing, resync when silent
         self.seq_cmd = None if lockstep else SequenceCheck(resync_s=STALE_S, repeat=True)
         self.next_cmd = 0           # lockstep: the seq of the next command
-        self.loop = LoopTimer(self.rates.control_period, self.loop_time)
+        self.loop = LoopTimer(period_ns(self.rates.control_hz), self.loop_time_ns)
         self.pace = PeriodsDue(self.rates.control_hz, self.n_ticks, self.loop_time_ns)
         self.wall_start = 0.0
         self.started_at = 0.0
@@ -88,8 +87,6 @@ class PlantIntegrator(SuiteNode):
             # the drive closes the velocity loop: controller.k_p, k_i and V_max change here (kv
             # and k_FF on axis_controller, which runs the position loop)
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.drive.set_gains)
-        # lockstep needs the controller on the command topic; realtime holds zero volts until
-        # a command arrives
         self.announce_ready_when([(self.pub_state, "state")], [self.sub_cmd])
         self.watch_lockstep_progress("command from axis_controller")
 
@@ -107,10 +104,7 @@ class PlantIntegrator(SuiteNode):
     def waiting_for(self) -> list[str]:
         """The peers tick 0 waits for: ``wait_for`` if given, else the graph's nodes and any
         recorder on the graph, until each has said ready; and the state's subscribers."""
-        explicit = [n for n in str(self.suite["wait_for"]).split(",") if n]
-        peers = explicit or [n for n in NODES if n != self.get_name()] + \
-            ([RECORDER] if self.suite["record"] or self.recorder_present() else [])
-        out = [n for n in peers if n not in self.ready_peers]
+        out = [n for n in self.run_peers() if n != self.get_name() and n not in self.ready_peers]
         if not out and self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
             out.append("the state's subscribers to match")
         return out

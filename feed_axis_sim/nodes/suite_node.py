@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
-from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER
+from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER, awaits_publisher, run_peers
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
 from feed_axis_sim.nodes.qos import status_qos
@@ -99,10 +99,6 @@ class SuiteNode(SuiteParameters):
             return int(self.get_clock().now().nanoseconds)
         return time.perf_counter_ns()
 
-    def loop_time(self) -> float:
-        """[s] :meth:`loop_time_ns` in seconds."""
-        return float(seconds(self.loop_time_ns()))
-
     def clock_running(self) -> bool:
         """With use_sim_time, ROS time is 0 until the first /clock arrives: do not start before."""
         return not self.use_sim_time or self.get_clock().now().nanoseconds > 0
@@ -155,6 +151,10 @@ class SuiteNode(SuiteParameters):
         """Is a recorder node in this machine's namespace (discovered on the graph)?"""
         return (RECORDER, self.get_namespace()) in self.get_node_names_and_namespaces()
 
+    def run_peers(self) -> tuple[str, ...]:
+        """The nodes this run's start waits for (:func:`~feed_axis_sim.graph.run_peers`)."""
+        return run_peers(str(self.suite["wait_for"]), bool(self.suite["record"]) or self.recorder_present())
+
     def expected_subscribers(self, topic: str) -> int:
         """Subscribers a writer of ``topic`` waits for: the graph's consumers, and the recorder
         when one is on the graph and records the topic."""
@@ -163,11 +163,13 @@ class SuiteNode(SuiteParameters):
 
     def announce_ready_when(self, pubs: list[tuple[Any, str]], subs: list[Any]) -> None:
         """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
-        sees the subscribers the graph gives it and, in lockstep, every subscription sees a
-        publisher. Both sides must have matched: a reader drops samples of a writer it has
-        not discovered yet. Waiting longer than ``startup_timeout`` stops the node (exit 1),
-        naming what it waits for."""
-        self._ready_spec = (pubs, subs if self.mode == "lockstep" else [])
+        sees the subscribers the graph gives it and every subscription that
+        :func:`~feed_axis_sim.graph.awaits_publisher` sees a publisher. Both sides must have
+        matched: a reader drops samples of a writer it has not discovered yet. Waiting longer
+        than ``startup_timeout`` stops the node (exit 1), naming what it waits for."""
+        peers = self.run_peers()
+        self._ready_spec = (pubs, [s for s in subs
+                                   if awaits_publisher(s.topic_name.rsplit("/", 1)[-1], self.mode, peers)])
         self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
         self._ready_timer = self.create_timer(0.005, self._check_ready)
 
@@ -264,7 +266,7 @@ class SuiteNode(SuiteParameters):
         k is of k periods after the plant's tick 0), FUTURE_S ahead, once that origin is known."""
         if check is None:
             return ""
-        now = self.loop_time()
+        now = seconds(self.loop_time_ns())
         newest = (None if self.mode != "realtime" or self.run_origin is None
                   else newest_seq(now, self.run_origin, period))
         return check.accept(seq, now, newest)

@@ -103,5 +103,8 @@ class Probe:
     def wait_running(self, proc: subprocess.Popen[str] | None = None, timeout: float = START_TIMEOUT_S) -> None:
         """Until the plant publishes /clock (the run steps); fails the test if it never does."""
         self.hear_clock()
-        assert self.spin_until(lambda: bool(self.clock), timeout, proc), \
-            f"the run did not start: {None if proc is None else proc.poll()}"
+        if not self.spin_until(lambda: bool(self.clock), timeout, proc):
+            err = ""
+            if proc is not None and proc.poll() is not None:
+                err = proc.communicate(timeout=30)[1] or ""
+            raise AssertionError(f"the run did not start: {None if proc is None else proc.poll()}\n{err[-4000:]}")

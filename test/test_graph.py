@@ -1,0 +1,32 @@
+"""The node graph's start-up rules (feed_axis_sim/graph.py): who a run waits for, and which
+subscriptions must have matched a publisher before their node says ready."""
+from __future__ import annotations
+
+from feed_axis_sim.graph import NODES, PRODUCERS, RECORDER, awaits_publisher, run_peers
+
+
+def test_a_run_waits_for_the_machines_nodes_and_the_recorder_when_it_records():
+    assert run_peers("", recording=False) == NODES
+    assert run_peers("", recording=True) == NODES + (RECORDER,)
+
+
+def test_an_explicit_wait_for_replaces_the_graphs_nodes():
+    assert run_peers("axis_controller,recorder", recording=False) == ("axis_controller", RECORDER)
+
+
+def test_in_lockstep_every_subscription_waits_for_a_publisher():
+    assert all(awaits_publisher(t, "lockstep", ()) for t in (*PRODUCERS, "run_status"))
+
+
+def test_in_realtime_a_subscription_waits_for_a_producer_of_the_run():
+    # the recorder of a full run matches every stream's writer before the plant's tick 0: a
+    # reader that discovers the controller's writer late would record no command at all
+    peers = run_peers("", recording=True)
+    assert all(awaits_publisher(t, "realtime", peers) for t in PRODUCERS)
+    # a cell that feeds the setpoints itself names the nodes it runs: the setpoint input waits
+    # for no one, the command (from the run's controller) still does
+    peers = run_peers("axis_controller", recording=False)
+    assert not awaits_publisher("setpoint", "realtime", peers)
+    assert awaits_publisher("command", "realtime", peers)
+    # run_status has no single producer
+    assert not awaits_publisher("run_status", "realtime", run_peers("", recording=True))
