@@ -26,6 +26,7 @@ from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
+from feed_axis_sim.sim.timebase import period_ns
 
 WATCHDOG_S = 0.01       # [s] realtime: how often silent inputs are looked for (a tenth of STALE_S)
 
@@ -42,14 +43,14 @@ class AxisController(SuiteNode):
         self.last_cmd: CommandSample | None = None
         self.stale = StaleInputs(("setpoint", "state"), self.loop_time_ns)
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.command, handle_in_realtime=False,
-                                 setpoint_period=1.0 / self.rates.setpoint_hz, clock=self.loop_time)
+                                 setpoint_period_ns=period_ns(self.rates.setpoint_hz), clock=self.loop_time_ns)
         # what the stage can use (malformed samples are dropped here); in lockstep every state
         # comes in order, in realtime the latest counts and a silent stream resyncs
         self.check = InputCheck(self.machine)
         lockstep = self.mode == "lockstep"
         self.seq_state = SequenceCheck(next_only=lockstep, resync_s=None if lockstep else STALE_S)
         self.seq_setpoint = None if lockstep else SequenceCheck(resync_s=STALE_S)   # lockstep: the join
-        self.loop = LoopTimer(self.rates.control_period, self.loop_time)     # realtime: per state answered
+        self.loop = LoopTimer(period_ns(self.rates.control_hz), self.loop_time_ns)     # realtime: per state answered
         self.follow_run_status()
         if hasattr(self.stage, "ctrl"):         # a cascade controller: gains change at runtime
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.set_gains)

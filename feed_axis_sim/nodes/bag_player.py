@@ -20,9 +20,8 @@ from rosgraph_msgs.msg import Clock
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.reader import iter_raw, topic_types
-from feed_axis_sim.sim.timebase import split_ns
 from feed_axis_sim.nodes.qos import stream_qos
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.sim.timebase import seconds, split_ns
 
 
 def message_class(msgtype: str) -> type:

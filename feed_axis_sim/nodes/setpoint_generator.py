@@ -29,8 +29,7 @@ from feed_axis_sim.sim.runtime import LoopTimer
 from feed_axis_sim.sim.runtime.lookahead import Lookahead
 from feed_axis_sim.sim.runtime.pacing import SamplesDue
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
-from feed_axis_sim.sim.timebase import period_ns, seconds, to_ns
-from feed_axis_sim.sim.timebase import NS_PER_S
+from feed_axis_sim.sim.timebase import NS_PER_S, period_ns, seconds, to_ns
 
 
 class SetpointGenerator(SuiteNode):
@@ -45,7 +44,7 @@ class SetpointGenerator(SuiteNode):
         self.pub = self.create_publisher(self.setpoint_msg, "setpoint", qos)
         self.lookahead = Lookahead(self.n_sp, self.d_sp, self.rates.divider(self.rates.clock_hz))
         self.samples = SamplesDue(self.rates.setpoint_hz, self.n_sp, self.loop_time_ns)
-        self.loop = LoopTimer(1.0 / self.rates.setpoint_hz, self.loop_time)
+        self.loop = LoopTimer(period_ns(self.rates.setpoint_hz), self.loop_time_ns)
         self.running = False
         self.follow_run_status()
         clock = self.create_subscription(Clock, "clock", self.on_clock, qos)   # this machine's own

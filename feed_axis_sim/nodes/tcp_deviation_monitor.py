@@ -19,6 +19,7 @@ from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.monitor.deviation import MonitorParams
 from feed_axis_sim.monitor.run_peaks import FollowingErrorPeak
 from feed_axis_sim.sim.records import StateSample
+from feed_axis_sim.sim.timebase import period_ns
 
 
 class TcpDeviationMonitor(SuiteNode):
@@ -32,7 +33,7 @@ class TcpDeviationMonitor(SuiteNode):
         subs = [self.create_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
                 self.create_subscription(PlantState, "state", self.on_state, qos)]
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.deviation, handle_in_realtime=True,
-                                 setpoint_period=1.0 / self.rates.setpoint_hz, clock=self.loop_time)
+                                 setpoint_period_ns=period_ns(self.rates.setpoint_hz), clock=self.loop_time_ns)
         self.check = InputCheck(self.machine)
         lockstep = self.mode == "lockstep"
         self.seq_state = SequenceCheck(next_only=lockstep, resync_s=None if lockstep else STALE_S)
@@ -40,7 +41,7 @@ class TcpDeviationMonitor(SuiteNode):
         self.breaches = 0
         self.last = None
         self.fe_peak = FollowingErrorPeak()
-        self.loop = LoopTimer(1.0 / self.rates.monitor_hz, self.loop_time)     # realtime: per state handled
+        self.loop = LoopTimer(period_ns(self.rates.monitor_hz), self.loop_time_ns)     # realtime: per state handled
         self.follow_run_status()
         self.enable_runtime_parameters("monitor", MonitorParams, self.stage.set_params)
         self.announce_ready_when([(self.pub, "tcp_deviation")], subs)

@@ -12,7 +12,7 @@ from feed_axis_sim.control.cascade import CascadeController
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.models.base import Plant
-from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
 from feed_axis_sim.sim.timebase import seconds
@@ -141,9 +141,7 @@ class GantryMachine:
         x0, y0, z0 = self.setpoint.start
         self.plant_params = dataclasses.replace(self.plant_params, x_initial=x0, y_initial=y0, z_initial=z0)
         self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
-        self.duration = cfg.duration if cfg.duration > 0 else 2.5   # the paper's motion ends at 2.0 s
-        if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = recorded_stage(self).duration
+        self.duration = run_duration(self, 2.5)   # the paper's motion ends at 2.0 s
         self._plant: GantryPlant | None = None
 
     @property

@@ -10,7 +10,7 @@ from feed_axis_sim.sim.records import SetpointSample
 from feed_axis_sim.sim.stages import stamp_ns
 from feed_axis_sim.sim.timebase import seconds, to_ns
 
-__all__ = ["RecordedSetpointStage", "own_or_recorded", "recorded_stage"]
+__all__ = ["RecordedSetpointStage", "own_or_recorded", "recorded_stage", "run_duration"]
 
 Stage = TypeVar("Stage")
 Triple = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
@@ -108,3 +108,14 @@ def own_or_recorded(machine: Any, own: Callable[[], Stage]) -> Stage | RecordedS
         return recorded_stage(machine)
     return own()
 
+
+
+def run_duration(machine: Any, own: float) -> float:
+    """[s] The run's length: ``cfg.duration`` when set (> 0), else that of the bag the run
+    replays, else ``own`` (the machine's own setpoints' length)."""
+    cfg = machine.cfg
+    if cfg.duration > 0:
+        return float(cfg.duration)
+    if cfg.setpoints_from:
+        return recorded_stage(machine).duration
+    return own

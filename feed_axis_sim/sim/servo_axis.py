@@ -12,7 +12,7 @@ from feed_axis_sim.control.profiles import Cycle, CycleParams
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig
-from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
 from feed_axis_sim.sim.timebase import seconds
@@ -157,9 +157,7 @@ class ServoAxisMachine:
             raise ParameterError("setpoint.v_max", f"{self.params.setpoint.v_max:g} m/s exceeds the axis's "
                                  f"limits.v_max {lim.v_max:g} m/s")
         self.cycle = Cycle(self.params.setpoint)
-        self.duration = cfg.duration if cfg.duration > 0 else self.cycle.duration
-        if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = recorded_stage(self).duration
+        self.duration = run_duration(self, self.cycle.duration)
         self._plant: BallScrewAxis | None = None
 
     @property

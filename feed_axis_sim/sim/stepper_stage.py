@@ -10,7 +10,7 @@ from feed_axis_sim.models.base import Plant
 from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
-from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, recorded_stage
+from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
 from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
 from feed_axis_sim.sim.timebase import seconds
@@ -99,9 +99,7 @@ class StepperStageMachine:
         self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
         sp = self.setpoint
         self.train = PulseTrain(sp.frequency, sp.count, sp.direction, sp.t_start)
-        self.duration = cfg.duration if cfg.duration > 0 else self.train.t_last + sp.settle
-        if cfg.setpoints_from and cfg.duration <= 0:
-            self.duration = recorded_stage(self).duration
+        self.duration = run_duration(self, self.train.t_last + sp.settle)
         self._plant: StepperStage | None = None
 
     @property

@@ -251,7 +251,7 @@ def test_lockstep_join_pairs_each_state_with_the_first_setpoint_of_its_tick(arri
     with seq k // d_sp, states are handled in order, none twice, no exception."""
     from feed_axis_sim.sim.records import SetpointSample
     got = []
-    join = SetpointJoin(2, True, lambda sp, s: got.append((sp, s)), handle_in_realtime=False, setpoint_period=2e-3)
+    join = SetpointJoin(2, True, lambda sp, s: got.append((sp, s)), handle_in_realtime=False, setpoint_period_ns=2_000_000)
     first: dict[int, float] = {}
     for j, x in arrivals:
         first.setdefault(j, x)

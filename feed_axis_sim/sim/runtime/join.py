@@ -6,7 +6,9 @@ from collections import deque
 from typing import Any, Callable
 
 from feed_axis_sim.control.guard import extrapolate
+from feed_axis_sim.sim.runtime.clock import NsClock
 from feed_axis_sim.sim.runtime.policy import STALE_S
+from feed_axis_sim.sim.timebase import seconds
 
 __all__ = ["SetpointJoin"]
 
@@ -27,8 +29,8 @@ class SetpointJoin:
     RECENT = 64
 
     def __init__(self, d_sp: int, lockstep: bool, handle: Callable[[Any, Any], None],
-                 handle_in_realtime: bool, setpoint_period: float,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 handle_in_realtime: bool, setpoint_period_ns: int,
+                 clock: NsClock = time.perf_counter_ns) -> None:
         self.clock = clock
         self.d_sp, self.lockstep, self.handle = d_sp, lockstep, handle
         self.handle_in_realtime = handle_in_realtime
@@ -37,9 +39,9 @@ class SetpointJoin:
         self.latest_setpoint: Any = None
         self.latest_state: Any = None
         self.n_done = 0
-        self.setpoint_arrival = clock()
-        self.setpoint_period = setpoint_period
-        self.grace = 1.5 * setpoint_period     # an on-time sample may come up to a period late
+        self.setpoint_arrival_ns = clock()
+        self.setpoint_period = seconds(setpoint_period_ns)
+        self.grace_ns = 3 * setpoint_period_ns // 2     # an on-time sample may come up to a period late
         self.recent: dict[int, Any] = {}        # realtime: by seq
 
     def add_setpoint(self, sp: Any) -> None:
@@ -50,7 +52,7 @@ class SetpointJoin:
                 self.duplicates += 1
                 return
         self.latest_setpoint = sp
-        self.setpoint_arrival = self.clock()
+        self.setpoint_arrival_ns = self.clock()
         if self.lockstep:
             self.setpoints[sp.seq] = sp
             self._drain()
@@ -89,15 +91,16 @@ class SetpointJoin:
         gap = (j - sp.seq) * self.setpoint_period
         return extrapolate(sp, min(gap, STALE_S), stop=gap > STALE_S)
 
-    def current_setpoint(self, now: float) -> Any:
+    def current_setpoint(self, now_ns: int) -> Any:
         """Realtime: the latest setpoint, continued over the periods the stream has missed
         beyond ``grace`` (a late generator is not a following error), and stopped where the
         stream went stale (STALE_S). A setpoint without velocity (a pulse train) holds."""
         sp = self.latest_setpoint
-        age = now - self.setpoint_arrival
-        if age <= self.grace or not hasattr(sp, "velocity"):
+        age_ns = now_ns - self.setpoint_arrival_ns
+        if age_ns <= self.grace_ns or not hasattr(sp, "velocity"):
             return sp
-        return extrapolate(sp, min(age, STALE_S) - self.grace, stop=age > STALE_S)
+        age = seconds(age_ns)
+        return extrapolate(sp, min(age, STALE_S) - seconds(self.grace_ns), stop=age > STALE_S)
 
     def _drain(self) -> None:
         while self.pending:

@@ -22,8 +22,8 @@ def _st(k: int) -> StateSample:
 
 def _join(handled=None) -> SetpointJoin:
     return SetpointJoin(1, False, (lambda sp, st: handled.append((sp.seq, st.seq))) if handled is not None
-                        else (lambda sp, st: None), handle_in_realtime=handled is not None, setpoint_period=T,
-                        clock=lambda: 0.0)
+                        else (lambda sp, st: None), handle_in_realtime=handled is not None, setpoint_period_ns=round(T * 1e9),
+                        clock=lambda: 0)
 
 
 def test_state_k_goes_with_setpoint_k_even_when_a_newer_one_has_arrived():

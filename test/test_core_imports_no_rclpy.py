@@ -1,15 +1,15 @@
-"""The core (models, control, monitor, sim with sim.runtime, analysis) imports no rclpy: it
-runs and is tested without ROS; the nodes are the only ROS edge."""
+"""The core (models, control, monitor, sim with sim.runtime, analysis, bag, and the node graph)
+imports no rclpy: it runs and is tested without ROS; the nodes are the only ROS edge."""
 from __future__ import annotations
 
 import subprocess
 import sys
 
-CORE = ("models", "control", "monitor", "sim", "sim.runtime", "analysis")
+CORE = ("models", "control", "monitor", "sim", "sim.runtime", "analysis", "bag")
 
 _PROBE = f"""
 import importlib, pkgutil, sys
-import feed_axis_sim
+import feed_axis_sim, feed_axis_sim.graph
 for layer in {CORE!r}:
     pkg = importlib.import_module("feed_axis_sim." + layer)
     for m in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):
