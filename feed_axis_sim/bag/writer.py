@@ -108,6 +108,11 @@ class BagWriter:
     flush_interval : float
         [s] wall: the open chunk is closed and pushed to the file at least this often, so
         a writer killed with SIGKILL loses at most that much (``repair`` restores the rest).
+    flush_after : str, optional
+        A topic: a due flush waits for its next message (up to a second ``flush_interval``).
+        Closing a chunk costs about 1.6 us per message it holds (mcap's message index, in
+        Python); the recorder names the last message of a control period (the command), so
+        the flush falls into the period's slack instead of delaying the next tick.
     definitions : mapping, optional
         Message type -> its ``.msg`` text to store as the schema instead of the project's
         (``repair`` keeps the definitions of the bag it rewrites).
@@ -115,7 +120,7 @@ class BagWriter:
 
     def __init__(self, path: str | Path, topics: Mapping[str, str], info: Mapping[str, str],
                  overwrite: bool = False, compression: str = "none", flush_interval: float = 0.5,
-                 definitions: Mapping[str, str] | None = None) -> None:
+                 definitions: Mapping[str, str] | None = None, flush_after: str | None = None) -> None:
         self.path = Path(path)
         if compression not in ("none", "zstd"):
             raise BagError(f"bag '{self.path}': compression '{compression}' is not one of none, zstd")
@@ -151,6 +156,7 @@ class BagWriter:
         self.counts = {name: 0 for name in topics}
         self._t_min, self._t_max = 2**63 - 1, 0
         self.flush_interval = flush_interval
+        self.flush_after = flush_after
         self._last_flush = _clock()
 
     @property
@@ -175,7 +181,9 @@ class BagWriter:
             raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
         self.counts[topic] += 1
         self._t_min, self._t_max = min(self._t_min, t), max(self._t_max, t)
-        if _clock() - self._last_flush > self.flush_interval:
+        since = _clock() - self._last_flush
+        if since > self.flush_interval and (topic == self.flush_after or self.flush_after is None
+                                            or since > 2.0 * self.flush_interval):
             self.flush()
 
     def flush(self) -> None:

@@ -60,7 +60,8 @@ class Recorder(SuiteNode):
             check_record_dir(record_dir)
             # refuses a bag that exists already before it creates anything
             self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
-                                 compression=self.cfg.recording.compression)
+                                 compression=self.cfg.recording.compression,
+                                 flush_after=topics.get("command"))
         except BagError as err:
             # one line and the bag code; run_node sees the node finished and ends it
             self.get_logger().error(str(err))

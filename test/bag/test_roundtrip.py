@@ -203,6 +203,31 @@ def test_flush_interval_closes_a_chunk_on_time(tmp_path, monkeypatch):
     assert len(read_run(tmp_path / "b").messages["state"]) == 6
 
 
+def test_a_due_flush_waits_for_the_flush_after_topic_up_to_a_second_interval(tmp_path, monkeypatch):
+    """With ``flush_after`` the chunk closes at that topic's first message once the interval
+    has passed (the period's last message: the flush falls into its slack), and at any
+    message once twice the interval has (the topic has gone silent)."""
+    import feed_axis_sim.bag.writer as writer
+    now = [100.0]
+    monkeypatch.setattr(writer, "_clock", lambda: now[0])
+    recs = _records(10)
+    topics = {t: TOPICS[t] for t in ("/state", "/command")}
+    w = BagWriter(tmp_path / "b", topics, INFO, flush_interval=0.5, flush_after="/command")
+    w.write_record("/state", recs["/state"][0])
+    now[0] += 0.6
+    w.write_record("/state", recs["/state"][1])
+    assert list(iter_mcap_raw(tmp_path / "b")) == []          # due, but waits for the command
+    w.write_record("/command", recs["/command"][1])
+    assert len(list(iter_mcap_raw(tmp_path / "b"))) == 3       # the command closed the chunk
+    now[0] += 0.6
+    w.write_record("/state", recs["/state"][2])
+    assert len(list(iter_mcap_raw(tmp_path / "b"))) == 3
+    now[0] += 0.5                                              # 1.1 s: no command came
+    w.write_record("/state", recs["/state"][3])
+    assert len(list(iter_mcap_raw(tmp_path / "b"))) == 5
+    w.close()
+
+
 def test_big_endian_payloads_decode_through_the_fallback(tmp_path):
     recs = _records(30)
     ts = typestore()
