@@ -183,6 +183,10 @@ def bench_recording(smoke: bool) -> None:
                  f"stream, recorder cpu share {rec.get('cpu_share', 0):.2f}; target 0]")
 
 
+def bench_bag_flush(smoke: bool) -> None:
+    run_script("bench/bag_flush.py", *(["--chunks", "3"] if smoke else []))
+
+
 def bench_analysis(smoke: bool) -> None:
     if (ROOT / "bench" / "analyze_throughput.py").exists():
         run_script("bench/analyze_throughput.py", *(["--smoke"] if smoke else []))
@@ -198,7 +202,8 @@ def bench_soak(smoke: bool) -> None:
 
 
 BENCHES = {"plants": bench_plants, "studies": bench_studies, "tick_work": bench_tick_work, "lockstep": bench_lockstep,
-           "realtime": bench_realtime, "recording": bench_recording, "analysis": bench_analysis,
+           "realtime": bench_realtime, "recording": bench_recording, "bag_flush": bench_bag_flush,
+           "analysis": bench_analysis,
            "sweep": bench_sweep}
 #: not in the default set (which stays under 10 minutes): only with --only
 OPT_IN = {"soak": bench_soak}
