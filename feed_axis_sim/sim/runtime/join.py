@@ -23,6 +23,21 @@ class SetpointJoin:
     one is bridged from the newest older one (:meth:`setpoint_for`); ``handle_in_realtime``
     says whether a state triggers ``handle`` at once (the monitor) or the node asks itself (the
     controller).
+
+    Parameters
+    ----------
+    d_sp : int
+        Control ticks per setpoint sample.
+    lockstep : bool
+        Lockstep pairing (in order, waiting) or realtime (latest, bridged).
+    handle : callable
+        ``handle(setpoint, state)`` for each pair.
+    handle_in_realtime : bool
+        Realtime: a state triggers ``handle`` at once.
+    setpoint_period_ns : int
+        [ns] The setpoint stream's period.
+    clock : NsClock
+        [ns] The loop's clock (arrival times of the setpoints).
     """
 
     #: realtime: how many recent setpoints are kept by seq
