@@ -44,6 +44,8 @@ __all__ = ["CascadeGains", "CascadeController", "CascadeParams", "ControlOutput"
 
 @dataclass(frozen=True, kw_only=True)
 class CascadeGains:
+    """The ``controller.*`` section: position-loop kv and feed-forward, velocity-loop PI gains, voltage limit."""
+
     kv_per_min: float = spec(unit="1/min", positive=True, max=20000.0, runtime=True,
                              doc="position-loop gain kv as the CNC shows it (Table 1: 625-6025)")
     k_FF: float = spec(1.0, min=0.0, max=1.5, runtime=True, doc="velocity feed-forward gain")
@@ -53,6 +55,7 @@ class CascadeGains:
 
     @classmethod
     def from_mapping(cls, mapping: dict[str, Any], prefix: str = "controller.") -> "CascadeGains":
+        """Build from the nested mapping under ``prefix``, validated."""
         gains: CascadeGains = build(cls, mapping, prefix)
         return gains
 
@@ -237,6 +240,15 @@ def _rows(p: CascadeParams, *inputs: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True, kw_only=True)
 class ControlOutput:
+    """One period's result of :meth:`CascadeController.update`.
+
+    Attributes
+    ----------
+    voltage : armature voltage V_a [V], after the voltage limit and the current-limit window
+    saturated : whether a limit clipped it
+    following_error : x_ref - x_meas [m]
+    """
+
     voltage: float
     saturated: bool
     following_error: float   # x_ref - x_meas [m]
@@ -270,6 +282,7 @@ class CascadeController:
 
     @property
     def gains(self) -> CascadeGains:
+        """The gains in use; setting them takes effect from the next period, the integrator kept."""
         return self._gains
 
     @gains.setter
@@ -284,6 +297,7 @@ class CascadeController:
         return float(self._integral[0])
 
     def reset(self) -> None:
+        """Zero the velocity-loop integrator."""
         self._integral[0] = 0.0
 
     def speed_reference(self, x_ref: float, v_set: float, x_meas: float) -> float:

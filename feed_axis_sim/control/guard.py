@@ -41,13 +41,16 @@ class KinematicRecord(Protocol):
     __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     @property
-    def position(self) -> tuple[float, ...]: ...
+    def position(self) -> tuple[float, ...]:
+        """Per-axis position [m]."""
 
     @property
-    def velocity(self) -> tuple[float, ...]: ...
+    def velocity(self) -> tuple[float, ...]:
+        """Per-axis velocity [m/s]."""
 
     @property
-    def acceleration(self) -> tuple[float, ...]: ...
+    def acceleration(self) -> tuple[float, ...]:
+        """Per-axis acceleration [m/s^2]."""
 
 
 Rec = TypeVar("Rec", bound=KinematicRecord)

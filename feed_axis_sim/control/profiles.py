@@ -40,13 +40,16 @@ class MoveBounds(Protocol):
     """The bounds :func:`make_move` reads: a :class:`CycleParams`, or a path's own bounds."""
 
     @property
-    def v_max(self) -> float: ...
+    def v_max(self) -> float:
+        """Speed bound [m/s]."""
 
     @property
-    def a_max(self) -> float: ...
+    def a_max(self) -> float:
+        """Acceleration bound [m/s^2]."""
 
     @property
-    def j_max(self) -> float: ...
+    def j_max(self) -> float:
+        """Jerk bound [m/s^3]."""
 
 
 class Trapezoid:

@@ -127,6 +127,8 @@ class FrictionParams:
 
 @dataclass(frozen=True, kw_only=True)
 class BallScrewAxisParams:
+    """The ``plant.*`` section of the servo axis: motor, driveline, screw, friction and damping."""
+
     motor: MotorParams
     driveline: DrivelineParams
     screw: ScrewParams
@@ -138,6 +140,7 @@ class BallScrewAxisParams:
 
     @classmethod
     def from_mapping(cls, plant: dict[str, Any]) -> "BallScrewAxisParams":
+        """Build from the nested ``plant`` mapping of the parameter file, validated."""
         params: BallScrewAxisParams = build(cls, plant, "plant.")
         return params
 
@@ -247,6 +250,7 @@ class BallScrewAxis:
 
     # --- structure ------------------------------------------------------------------------------
     def K(self, x2: float) -> np.ndarray:
+        """Stiffness matrix K of eq. (18), shape (6, 6), with the nut at x2 [m]."""
         return stiffness_matrix(self.p.stiffnesses(x2), self.h_screw)
 
     def B(self, x2: float) -> np.ndarray:
@@ -262,11 +266,13 @@ class BallScrewAxis:
         return np.sqrt(np.clip(w2, 0.0, None)) / (2 * math.pi), phi
 
     def first_natural_frequency_rad(self, x2: float) -> float:
+        """First non-zero natural frequency ω1 [rad/s] with the nut at x2 [m] (the rigid-body mode skipped)."""
         f, _ = self.natural_frequencies(x2)
         return 2 * math.pi * float(f[1])
 
     # --- model equations --------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
+        """State (13,) at rest and unloaded with the slide at ``x3_initial``: screw angles and nut follow it."""
         x = np.zeros(13)
         x3 = self.p.x3_initial
         x[0:3] = x3 / self.h_screw        # screw turned so that the nut sits at x3
@@ -450,6 +456,7 @@ class BallScrewAxis:
         return self.h_screw * X[..., 0, :]
 
     def signals(self, x: np.ndarray, u: np.ndarray) -> DriveSignals:
+        """Drive signals of one state x (13,) and input u = [V_a] (1,), each a (1,) array in SI units."""
         i_a = float(x[12])
         V = float(u[0])
         return DriveSignals(

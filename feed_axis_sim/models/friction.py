@@ -113,6 +113,7 @@ class StribeckParams:
 
     @classmethod
     def from_mapping(cls, mapping: dict[str, Any], prefix: str = "") -> "StribeckParams":
+        """Build from a nested parameter mapping, validated; ``prefix`` names its keys in errors."""
         params: StribeckParams = build(cls, mapping, prefix)
         return params
 

@@ -72,6 +72,7 @@ class DeviationMonitor:
         self.reset()
 
     def reset(self) -> None:
+        """Start the statistics afresh: peaks, RMS sums, the last usable deviation and ``held``."""
         self._peak = [0.0, 0.0, 0.0]
         self._sumsq = [0.0, 0.0, 0.0]
         self._n = 0

@@ -21,6 +21,27 @@ def bag_topics(machine: Machine, namespace: str = "") -> dict[str, str]:
 
 def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: list[str] | None = None,
              progress: Callable[[int, int], None] | None = None, keep: bool = True) -> BatchResult:
+    """Run the configuration ``cfg`` in this process (:func:`run_batch`), optionally recording a bag.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        The run's configuration: machine, parameter sections, rates, recording.
+    record : str or Path, optional
+        Bag to write; it receives the topics of ``cfg.recording.topics`` in schedule order,
+        with the run's info (machine, parameters, rates, ``command_line``).
+    command_line : list of str, optional
+        Stored in the bag's run info.
+    progress : callable, optional
+        ``progress(tick, ticks)``, called every 1000 control ticks.
+    keep : bool
+        Also collect every record in the result (``records``).
+
+    Returns
+    -------
+    BatchResult
+        The records per topic (if ``keep``), tick count and wall time.
+    """
     machine = build_machine(cfg)
     if record is None:
         return run_batch(machine, progress=progress, keep=keep)

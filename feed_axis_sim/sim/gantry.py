@@ -40,6 +40,8 @@ class GantrySetpointParams:
 
 
 class GantrySetpointStage:
+    """The gantry's own setpoints: the paper's speed profile on the moving axes, the others held at the start."""
+
     AXES = ("x", "y", "z")
 
     def __init__(self, p: GantrySetpointParams, rate_hz: int) -> None:
@@ -49,6 +51,7 @@ class GantrySetpointStage:
                          for a in p.moving}
 
     def sample(self, j: int) -> SetpointSample:
+        """Setpoint tick j: position [m], velocity [m/s], acceleration [m/s^2] of X, Y, Z at its stamp."""
         ns = stamp_ns(j, self.rate_hz)
         t = seconds(ns)
         pos, vel, acc = list(self.start), [0.0] * 3, [0.0] * 3
@@ -68,6 +71,12 @@ class GantryControllerStage:
         self.events: dict[str, int] = {}
 
     def update(self, sp: SetpointSample, st: StateSample) -> CommandSample:
+        """The command of control tick ``st.seq``: per axis the armature voltage [V], or the motor
+        speed setpoint [rad/s] where the drives close the velocity loops.
+
+        A setpoint that is not finite is rejected per axis: the last finite position is held
+        (the measured one before any) with zero velocity, and the event counted.
+        """
         V: list[float] = []
         fe: list[float] = []
         sat = False
@@ -97,6 +106,7 @@ class GantryControllerStage:
         return CommandSample(st.stamp_ns, st.seq, ("V_x", "V_y", "V_z"), tuple(V), sat, 0, tuple(fe))
 
     def report(self) -> dict[str, Any]:
+        """Events for /diagnostics and the run summary: saturated ticks and rejected setpoints."""
         return {"saturated_ticks": self.saturations, **self.events}
 
 
@@ -108,9 +118,11 @@ class GantryMonitorStage:
         self.monitor, self.plant = monitor, plant
 
     def set_params(self, params: MonitorParams) -> None:
+        """New monitor parameters (the tolerance) from the next update on; the statistics are kept."""
         self.monitor.params = params
 
     def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
+        """Monitor tick ``seq``: actual TCP against the nominal TCP of the setpoint positions [m]."""
         g_cmd = np.asarray(sp.position, dtype=float)
         d = self.plant.tcp_deviation(st.x, g_cmd)
         r = self.monitor.update(self.plant.tcp_nominal(g_cmd), self.plant.tcp_actual(st.x), d["following"])
@@ -146,12 +158,14 @@ class GantryMachine:
 
     @property
     def plant_model(self) -> GantryPlant:
+        """The plant, built (and its module imported) on first use and shared by the stages."""
         if self._plant is None:
             from feed_axis_sim.models.gantry_plant import GantryPlant
             self._plant = GantryPlant(self.plant_params, self.drives)
         return self._plant
 
     def setpoint_stage(self) -> GantrySetpointStage | RecordedSetpointStage:
+        """A new setpoint stage: the paper's motion, or the recorded setpoints when the run replays a bag."""
         return own_or_recorded(self, lambda: GantrySetpointStage(self.setpoint, self.cfg.rates.setpoint_hz))
 
     def voltage_limits(self) -> tuple[float, ...]:
@@ -159,12 +173,14 @@ class GantryMachine:
         return tuple(a.controller.V_max for a in (self.drives.x, self.drives.y, self.drives.z))
 
     def controller_stage(self) -> GantryControllerStage:
+        """A new controller stage: one cascade per axis with the gains of drives.x/y/z, at the control period."""
         T = self.cfg.rates.control_period
         return GantryControllerStage([
             CascadeController(a.controller, a.h, T, a.R, a.k_e, a.i_max)
             for a in (self.drives.x, self.drives.y, self.drives.z)], speed_commands=self.cfg.rates.velocity_periods > 0)
 
     def plant_stage(self) -> PlantStage:
+        """A new plant stage on the shared plant, with the drives' velocity loops where the drives close them."""
         r = self.cfg.rates
         drive = None
         if r.velocity_periods:
@@ -175,6 +191,7 @@ class GantryMachine:
         return PlantStage(cast(Plant, self.plant_model), r.plant_substeps, r.plant_step, self.name, drive)
 
     def monitor_stage(self) -> GantryMonitorStage:
+        """A new monitor stage with fresh statistics."""
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)
 
     def warm_up_realtime(self) -> None:

@@ -32,10 +32,17 @@ class Machine(Protocol):
     #: message type and record class of the setpoint stream
     setpoint_type: tuple[str, type]
 
-    def setpoint_stage(self) -> Any: ...
-    def controller_stage(self) -> Any: ...
-    def plant_stage(self) -> Any: ...
-    def monitor_stage(self) -> Any: ...
+    def setpoint_stage(self) -> Any:
+        """A new setpoint stage: ``sample(j)`` gives the setpoint record of setpoint tick j."""
+
+    def controller_stage(self) -> Any:
+        """A new controller stage: ``update(setpoint, state)`` gives the CommandSample of the tick."""
+
+    def plant_stage(self) -> Any:
+        """A new plant stage: ``initial_state``, ``observe`` and ``advance`` over one control period."""
+
+    def monitor_stage(self) -> Any:
+        """A new monitor stage: ``update(setpoint, state, seq)`` gives the DeviationSample of a monitor tick."""
 
 
 MACHINE_CLASSES: dict[str, Any] = {"servo_axis": ServoAxisMachine, "stepper_stage": StepperStageMachine,

@@ -48,6 +48,7 @@ class RecordedSetpointStage:
 
     @property
     def duration(self) -> float:
+        """[s] The replayed setpoints' length: the trajectory's last point, or the samples at the setpoint rate."""
         if self.trajectory is not None:
             return self.trajectory.duration
         return len(self.samples) / self.rate_hz

@@ -21,10 +21,13 @@ __all__ = ["ServoAxisConfig", "ServoAxisMachine", "ServoControllerStage", "Servo
 
 
 class ServoSetpointStage:
+    """The axis's own setpoints: the point-to-point cycle sampled at the setpoint rate."""
+
     def __init__(self, cycle: Cycle, rate_hz: int, axis: str) -> None:
         self.cycle, self.rate_hz, self.axis = cycle, rate_hz, (axis,)
 
     def sample(self, j: int) -> SetpointSample:
+        """Setpoint tick j: the cycle's position [m], velocity [m/s], acceleration [m/s^2] at its stamp."""
         ns = stamp_ns(j, self.rate_hz)
         x, v, a = self.cycle.sample(seconds(ns))
         return SetpointSample(ns, j, self.axis, (x,), (v,), (a,))
@@ -62,6 +65,13 @@ class ServoControllerStage:
         self._reset_ticks = max(1, int(round(self.RESET_WINDOW_S / self.ctrl.T)))
 
     def update(self, sp: SetpointSample, st: StateSample) -> CommandSample:
+        """The command of control tick ``st.seq`` from the latest setpoint and the state.
+
+        The setpoint passes the guard; the following-error monitor checks it against the measured
+        position and, after an alarm, supplies the braking setpoint; the cascade then gives the
+        armature voltage V_a [V], or the motor speed setpoint [rad/s] where the drive closes the
+        velocity loop. A pending :meth:`request_reset` is acknowledged here.
+        """
         x_meas, v_meas = float(st.axis_position[0]), float(st.axis_velocity[0])
         if self._reset_ticks:
             self._reset_ticks -= 1
@@ -99,9 +109,12 @@ class ServoMonitorStage:
         self.monitor, self.h = monitor, h
 
     def set_params(self, params: MonitorParams) -> None:
+        """New monitor parameters (the tolerance) from the next update on; the statistics are kept."""
         self.monitor.params = params
 
     def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
+        """Monitor tick ``seq``: slide x3 against the setpoint [m]; the following part is the
+        motor encoder's indicated position h θ1 minus the setpoint, the rest is structural."""
         x_set = sp.position[0]
         x3 = float(st.x[5])
         indicated = self.h * float(st.x[0])        # where the drive's encoder puts the slide
@@ -112,6 +125,8 @@ class ServoMonitorStage:
 
 @dataclass(frozen=True)
 class ServoAxisConfig:
+    """The servo axis's validated parameter sections, one object per section of the file."""
+
     plant: BallScrewAxisParams
     controller: CascadeGains
     setpoint: CycleParams
@@ -162,11 +177,13 @@ class ServoAxisMachine:
 
     @property
     def plant_model(self) -> BallScrewAxis:
+        """The plant, built on first use and shared by the stages."""
         if self._plant is None:
             self._plant = BallScrewAxis(self.params.plant)
         return self._plant
 
     def setpoint_stage(self) -> ServoSetpointStage | RecordedSetpointStage:
+        """A new setpoint stage: the cycle, or the recorded setpoints when the run replays a bag."""
         return own_or_recorded(self, lambda: ServoSetpointStage(self.cycle, self.cfg.rates.setpoint_hz,
                                                                 self.axis_names[0]))
 
@@ -175,6 +192,7 @@ class ServoAxisMachine:
         return (self.params.controller.V_max,)
 
     def controller_stage(self) -> ServoControllerStage:
+        """A new controller stage at the control period: setpoint guard, following-error monitor, cascade."""
         m, T = self.params.plant.motor, self.cfg.rates.control_period
         ctrl = CascadeController(self.params.controller, self.params.plant.h, T, m.R, m.k_e, m.i_max)
         return ServoControllerStage(ctrl, SetpointGuard(self.params.limits, T, self.params.plant.x3_initial),
@@ -182,6 +200,7 @@ class ServoAxisMachine:
                                     speed_commands=self.cfg.rates.velocity_periods > 0)
 
     def plant_stage(self) -> PlantStage:
+        """A new plant stage on the shared plant, with the drive's velocity loop where the drive closes it."""
         r, m = self.cfg.rates, self.params.plant.motor
         drive = None
         if r.velocity_periods:
@@ -191,5 +210,6 @@ class ServoAxisMachine:
         return PlantStage(self.plant_model, r.plant_substeps, r.plant_step, self.name, drive)
 
     def monitor_stage(self) -> ServoMonitorStage:
+        """A new monitor stage with fresh statistics."""
         return ServoMonitorStage(DeviationMonitor(self.params.monitor), self.params.plant.h)
 

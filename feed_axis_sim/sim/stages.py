@@ -79,9 +79,13 @@ class PlantStage:
         return CommandSample(0, -1, (), (), False, velocity=zero)
 
     def initial_state(self) -> np.ndarray:
+        """The plant's state at the start of a run, shape (n_states,)."""
         return self.plant.initial_state()
 
     def observe(self, x: np.ndarray, u: np.ndarray, k: int, rate_hz: int) -> StateSample:
+        """State sample of control tick k (stamped at ``rate_hz``) from the state x (n_states,) and
+        the input u (n_inputs,) the plant saw: a copy of x, the drive signals (SI) and the motoring
+        energy so far [J]."""
         s = self.plant.signals(x, u)
         return StateSample(stamp_ns(k, rate_hz), k, self.name, x.copy(), s.axis_position,
                            s.axis_velocity, s.motor_speed, s.motor_current, s.motor_torque,

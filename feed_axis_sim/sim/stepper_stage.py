@@ -35,10 +35,13 @@ class PulseSetpointParams:
 
 
 class StepperSetpointStage:
+    """The stage's own setpoints: the pulse train's counter and its ideal position at the setpoint rate."""
+
     def __init__(self, train: PulseTrain, microsteps: int, lead: float, rate_hz: int) -> None:
         self.train, self.microsteps, self.lead, self.rate_hz = train, microsteps, lead, rate_hz
 
     def sample(self, j: int) -> PulseTrainSample:
+        """Setpoint tick j: the signed pulse count up to its stamp and the ideal table position [m]."""
         ns = stamp_ns(j, self.rate_hz)
         n = self.train.count_at(seconds(ns))
         return PulseTrainSample(ns, j, self.train.frequency, n, self.train.direction, self.microsteps,
@@ -52,11 +55,14 @@ class StepperDriverStage:
         self.driver = driver
 
     def update(self, sp: PulseTrainSample, st: StateSample) -> CommandSample:
+        """The phase voltages u_a, u_b [V] of control tick ``st.seq`` for the latest pulse count
+        (the measured phase currents, state components 0 and 1, feed the chopper)."""
         currents = st.x[0:2]
         u = self.driver.update(sp.pulse_count, seconds(st.stamp_ns), currents)
         return CommandSample(st.stamp_ns, st.seq, ("u_a", "u_b"), (float(u[0]), float(u[1])), False, 0)
 
     def report(self) -> dict[str, Any]:
+        """Events for /diagnostics and the run summary: none (the driver reports no events)."""
         return {}
 
 
@@ -67,9 +73,11 @@ class StepperMonitorStage:
         self.monitor = monitor
 
     def set_params(self, params: MonitorParams) -> None:
+        """New monitor parameters (the tolerance) from the next update on; the statistics are kept."""
         self.monitor.params = params
 
     def update(self, sp: PulseTrainSample, st: StateSample, seq: int) -> DeviationSample:
+        """Monitor tick ``seq``: table position x_T against the ideal pulse position [m] (no following part)."""
         x_T = float(st.x[6])
         r = self.monitor.update((sp.ideal_position, 0.0, 0.0), (x_T, 0.0, 0.0), (0.0, 0.0, 0.0))
         return DeviationSample(st.stamp_ns, seq, **vars(r))
@@ -104,11 +112,13 @@ class StepperStageMachine:
 
     @property
     def plant_model(self) -> StepperStage:
+        """The plant, built on first use and shared by the stages."""
         if self._plant is None:
             self._plant = StepperStage(self.plant_params, self.driver_params.excitation)
         return self._plant
 
     def setpoint_stage(self) -> StepperSetpointStage | RecordedSetpointStage:
+        """A new setpoint stage: the pulse train, or the recorded setpoints when the run replays a bag."""
         return own_or_recorded(self, lambda: StepperSetpointStage(
             self.train, self.driver_params.microsteps, self.plant_params.screw.lead, self.cfg.rates.setpoint_hz))
 
@@ -119,13 +129,16 @@ class StepperStageMachine:
         return (v, v)
 
     def controller_stage(self) -> StepperDriverStage:
+        """A new driver stage (translator and output stage) in the controller's place."""
         return StepperDriverStage(StepperDriver(self.driver_params))
 
     def plant_stage(self) -> PlantStage:
+        """A new plant stage on the shared plant (phase voltages held over the control period)."""
         # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
         return PlantStage(cast(Plant, self.plant_model), self.cfg.rates.plant_substeps,
                           self.cfg.rates.plant_step, self.name)
 
     def monitor_stage(self) -> StepperMonitorStage:
+        """A new monitor stage with fresh statistics."""
         return StepperMonitorStage(DeviationMonitor(self.monitor))
 

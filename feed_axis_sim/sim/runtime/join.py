@@ -60,6 +60,11 @@ class SetpointJoin:
         self.recent: dict[int, Any] = {}        # realtime: by seq
 
     def add_setpoint(self, sp: Any) -> None:
+        """A setpoint arrived: its arrival time noted; lockstep, pairs the states waiting for it.
+
+        Lockstep refuses (and counts in ``duplicates``) a sample whose seq it already holds or
+        one older than the setpoint tick last paired. Realtime keeps the ``RECENT`` newest by seq.
+        """
         if self.lockstep:
             # a duplicated seq keeps the first sample; one older than the tick being paired
             # is done with: neither may change a paired value or stay in memory
@@ -80,6 +85,9 @@ class SetpointJoin:
     _last_j = 0         # the setpoint tick of the last paired state
 
     def add_state(self, st: Any) -> None:
+        """A state arrived: lockstep, queued and paired in order as its setpoint is there;
+        realtime with ``handle_in_realtime``, handled at once with :meth:`setpoint_for` (once any
+        setpoint has arrived)."""
         self.latest_state = st
         if self.lockstep:
             self.pending.append(st)

@@ -44,6 +44,7 @@ class LoopTimer:
         self._wmax_ns = 0
 
     def tick(self) -> None:
+        """One cycle of the loop: the period since the previous tick enters the statistics (none at the first)."""
         now = self.clock()
         if self._last is not None:
             dt = now - self._last

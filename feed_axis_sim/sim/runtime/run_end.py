@@ -28,6 +28,7 @@ class RunEnd:
 
     @property
     def announced(self) -> bool:
+        """Whether the plant has said DONE or FAULT (:meth:`done` was called)."""
         return self.done_ns is not None
 
     def over(self, realtime: bool, work_complete: bool) -> bool:
