@@ -89,6 +89,8 @@ class _Diff:
         self.absmax = np.zeros(w)
 
     def add(self, a: np.ndarray, b: np.ndarray) -> None:
+        """One pair of rows, shape (width,): |a - b| into the max and the sum of squares (NaN in both
+        counts as equal, in one as an infinite difference), and both into the value ranges."""
         d = np.abs(a - b)
         d = np.where(np.isnan(d), np.where(np.isnan(a) & np.isnan(b), 0.0, np.inf), d)
         self.n += 1

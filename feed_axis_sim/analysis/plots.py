@@ -41,13 +41,16 @@ class AnalysedRun(Protocol):
     """What the figures read of an :class:`~feed_axis_sim.analysis.analyzer.Analysis`."""
 
     @property
-    def series(self) -> Series: ...
+    def series(self) -> Series:
+        """The decimated series by name, SI units."""
 
     @property
-    def result(self) -> Result: ...
+    def result(self) -> Result:
+        """The run's JSON-able result."""
 
     @property
-    def frf(self) -> Result | None: ...
+    def frf(self) -> Result | None:
+        """The frequency responses per axis, or None when not computed."""
 
 
 def _indexed(series: Series, prefix: str) -> list[FloatArray]:

@@ -23,6 +23,7 @@ class RunInfo:
 
     @classmethod
     def from_custom_data(cls, data: Mapping[str, str]) -> "RunInfo":
+        """From a bag's custom_data: the ``feed_axis_sim.*`` keys, rates and parameters parsed from YAML."""
         from feed_axis_sim.params import load_yaml
         data = dict(data)
         return cls(machine=data.get("feed_axis_sim.machine", ""),
@@ -32,10 +33,12 @@ class RunInfo:
                    custom_data=data)
 
     def rate(self, name: str) -> float | None:
+        """The rate ``name`` (e.g. ``control_hz``) [Hz], or None when it is absent or 0."""
         v = self.rates.get(name)
         return float(v) if v else None
 
     def param(self, dotted: str, default: Any = None) -> Any:
+        """The parameter at the dotted name (``monitor.tolerance``), or ``default`` when absent."""
         node: Any = self.parameters
         for part in dotted.split("."):
             if not isinstance(node, Mapping) or part not in node:

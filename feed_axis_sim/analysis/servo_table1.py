@@ -127,6 +127,7 @@ class Unknowns:
         return dataclasses.replace(self, **kw)
 
     def as_dict(self) -> dict[str, float]:
+        """The :meth:`fitted` unknowns by name, in their units (:attr:`UNITS`)."""
         return {n: float(getattr(self, n)) for n in self.fitted()}
 
 

@@ -36,6 +36,7 @@ class SeqTracker:
         self._order: deque[int] = deque()
 
     def add(self, seq: int) -> None:
+        """Account for one arrived sequence number."""
         self.received += 1
         if seq in self._recent:
             self.duplicates += 1
@@ -57,6 +58,8 @@ class SeqTracker:
             self._recent.discard(self._order.popleft())
 
     def result(self, expected: int | None = None) -> dict[str, Any]:
+        """The counts as a JSON-able dict; with ``expected`` (the number the stream should hold,
+        seq 0 .. expected - 1) also ``missing_at_end``, the numbers after the last one received."""
         span = 0 if self.high is None or self.low is None else self.high - self.low + 1
         out = {"received": self.received, "first_seq": self.low, "last_seq": self.high,
                "missing": span - self.unique, "gaps": self.gaps, "largest_gap": self.largest_gap,
@@ -80,6 +83,7 @@ class Decimator:
         self._rows = 0
 
     def feed(self, cols: Mapping[str, np.ndarray]) -> None:
+        """The next rows of the stream, columns by name of equal length (n,) or (n, width)."""
         n = len(next(iter(cols.values())))
         idx = np.arange(self.count, self.count + n)
         keep = np.flatnonzero(idx % self.stride == 0)
@@ -102,6 +106,7 @@ class Decimator:
         self._rows = rows
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """The kept rows per column, at the stream indices 0, stride, 2 stride, ..."""
         return {k: np.concatenate(v) if v else np.zeros(0) for k, v in self._cols.items()}
 
 
@@ -117,6 +122,7 @@ class RunningStats:
         self.sq: np.ndarray | None = None
 
     def feed(self, x: np.ndarray) -> None:
+        """The next rows x, shape (n,) or (n, ...) flattened to (n, width); a new width restarts the statistics."""
         if x.shape[0] == 0:
             return
         x = x.reshape(x.shape[0], -1)
@@ -134,11 +140,14 @@ class RunningStats:
         self.n += x.shape[0]
 
     def peak_list(self) -> list[float]:
+        """Peak |x| per column ([] before any data)."""
         return [] if self.peak is None else self.peak.tolist()
 
     def rms_list(self) -> list[float]:
+        """RMS per column ([] before any data)."""
         return [] if self.sq is None else np.sqrt(self.sq / max(self.n, 1)).tolist()
 
     def p2p_list(self) -> list[float]:
+        """Peak-to-peak range max - min per column ([] before any data)."""
         return [] if self.hi is None else (self.hi - self.lo).tolist()
 

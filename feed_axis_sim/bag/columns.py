@@ -184,6 +184,7 @@ class ColumnBlock:
         return self._cols is not None
 
     def has(self, name: str) -> bool:
+        """Whether the messages have the field ``name``."""
         if self._cols is not None:
             return name in self._cols
         return hasattr(self.first, name)

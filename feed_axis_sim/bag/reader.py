@@ -30,14 +30,17 @@ class RecordedRun:
 
     @property
     def machine(self) -> str:
+        """The recorded machine's name ("" when the bag does not say)."""
         return self.info.get("feed_axis_sim.machine", "")
 
     @property
     def clock_mode(self) -> str:
+        """The run's clock mode as recorded ("" when the bag does not say)."""
         return self.info.get("feed_axis_sim.clock_mode", "")
 
     @property
     def parameters(self) -> dict[str, Any]:
+        """The run's parameter sections, parsed from the recorded YAML ({} when absent)."""
         return dict(load_yaml(self.info.get("feed_axis_sim.parameters", "{}")) or {})
 
 
