@@ -37,15 +37,17 @@ class PulseSetpointParams:
 class StepperSetpointStage:
     """The stage's own setpoints: the pulse train's counter and its ideal position at the setpoint rate."""
 
-    def __init__(self, train: PulseTrain, microsteps: int, lead: float, rate_hz: int) -> None:
+    def __init__(self, train: PulseTrain, microsteps: int, lead: float, rate_hz: int,
+                 full_steps_per_rev: int) -> None:
         self.train, self.microsteps, self.lead, self.rate_hz = train, microsteps, lead, rate_hz
+        self.full_steps_per_rev = full_steps_per_rev
 
     def sample(self, j: int) -> PulseTrainSample:
         """Setpoint tick j: the signed pulse count up to its stamp and the ideal table position [m]."""
         ns = stamp_ns(j, self.rate_hz)
         n = self.train.count_at(seconds(ns))
         return PulseTrainSample(ns, j, self.train.frequency, n, self.train.direction, self.microsteps,
-                                float(ideal_position(n, self.lead, microsteps=self.microsteps)))
+                                float(ideal_position(n, self.lead, self.full_steps_per_rev, self.microsteps)))
 
 
 class StepperDriverStage:
@@ -120,12 +122,14 @@ class StepperStageMachine:
     def setpoint_stage(self) -> StepperSetpointStage | RecordedSetpointStage:
         """A new setpoint stage: the pulse train, or the recorded setpoints when the run replays a bag."""
         return own_or_recorded(self, lambda: StepperSetpointStage(
-            self.train, self.driver_params.microsteps, self.plant_params.screw.lead, self.cfg.rates.setpoint_hz))
+            self.train, self.driver_params.microsteps, self.plant_params.screw.lead, self.cfg.rates.setpoint_hz,
+            self.plant_params.motor.full_steps_per_rev))
 
     def voltage_limits(self) -> tuple[float, ...]:
-        """What the driver can put on each phase [V]: its supply, or sqrt(2) V_rated in voltage mode."""
+        """What the driver can put on each phase [V]: its supply (chopper), or sqrt(2) V_rated in
+        voltage mode (two phases on; one phase on gives V_rated, within it)."""
         d = self.driver_params
-        v = max(d.V_supply, math.sqrt(2.0) * d.V_rated)
+        v = d.V_supply if d.mode == "chopper" else math.sqrt(2.0) * d.V_rated
         return (v, v)
 
     def controller_stage(self) -> StepperDriverStage:
