@@ -22,7 +22,7 @@ import pytest
 from feed_axis_sim.sim.runtime import STALE_S
 from harness import Probe, launch_suite, node_pid
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("own_domain")]    # it SIGKILLs DDS processes
 
 #: killed node -> (the consumer that detects it, the start of its report)
 DETECTORS = {

@@ -19,6 +19,7 @@ def _cli(*args, timeout=120):
                           timeout=timeout)
 
 
+@pytest.mark.usefixtures("own_domain")      # it SIGKILLs a DDS process
 def test_killed_recorder_leaves_a_bag_that_is_analysed_and_repaired(servo_config_path, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(servo_config_path),
                              "--duration", "60", "--record", str(tmp_path), "--name", "run"],

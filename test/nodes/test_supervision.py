@@ -30,6 +30,7 @@ def _wait_running(proc):
 
 @pytest.mark.parametrize("node, how", [("axis_controller", signal.SIGKILL), ("tcp_deviation_monitor", signal.SIGKILL),
                                        ("axis_controller", signal.SIGSTOP)], ids=["kill-controller", "kill-monitor", "hang-controller"])
+@pytest.mark.usefixtures("own_domain")      # it SIGKILLs DDS processes
 def test_a_dead_or_hung_node_stops_the_run_naming_it(servo_config_path, tmp_path, node, how):
     proc = _launch(servo_config_path, tmp_path, "run")
     try:
