@@ -111,8 +111,9 @@ class BagWriter:
     flush_after : str, optional
         A topic: a due flush waits for its next message (up to a second ``flush_interval``).
         Closing a chunk costs about 0.9 us per message it holds (mcap's message index, in
-        Python: bench/bag_flush.py); the recorder names the last message of a control period (the command), so
-        the flush falls into the period's slack instead of delaying the next tick.
+        Python: bench/bag_flush.py); the recorder names the last message of a control period
+        (the command), so the flush falls into the period's slack instead of delaying the
+        next tick.
     definitions : mapping, optional
         Message type -> its ``.msg`` text to store as the schema instead of the project's
         (``repair`` keeps the definitions of the bag it rewrites).
