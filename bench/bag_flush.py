@@ -20,8 +20,8 @@ from pathlib import Path
 from feed_axis_sim.bag.writer import BagWriter
 
 #: topic -> (message type, CDR bytes of a recorded servo-axis message)
-STREAMS = {"/setpoint": ("feed_axis_msgs/msg/AxisSetpoint", 84), "/command": ("feed_axis_msgs/msg/DriveCommand", 84),
-           "/state": ("feed_axis_msgs/msg/PlantState", 284), "/tcp_deviation": ("feed_axis_msgs/msg/TcpDeviation", 205)}
+STREAMS = {"/setpoint": ("feed_axis_sim/msg/AxisSetpoint", 84), "/command": ("feed_axis_sim/msg/DriveCommand", 84),
+           "/state": ("feed_axis_sim/msg/PlantState", 284), "/tcp_deviation": ("feed_axis_sim/msg/TcpDeviation", 205)}
 PERIOD_NS = 4_000_000           # the servo axis's realtime profile, 250 Hz
 PERIODS_PER_CHUNK = 125         # 0.5 s
 

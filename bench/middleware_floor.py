@@ -38,7 +38,7 @@ def _spin(node, until, timeout=120.0):
 
 
 def _state_msg():
-    from feed_axis_msgs.msg import PlantState
+    from feed_axis_sim.msg import PlantState
     return PlantState(machine="servo_axis", x=[0.1] * 13, axis_position=[0.0], axis_velocity=[0.0],
                       motor_speed=[0.0], motor_current=[0.0], motor_torque=[0.0], load_position=[0.0],
                       electrical_power=[0.0], energy_motoring=[0.0])
@@ -46,7 +46,7 @@ def _state_msg():
 
 def role(name: str, cycles: int, peers: int) -> None:
     import rclpy
-    from feed_axis_msgs.msg import AxisSetpoint, DriveCommand, PlantState, TcpDeviation
+    from feed_axis_sim.msg import AxisSetpoint, DriveCommand, PlantState, TcpDeviation
     from rosgraph_msgs.msg import Clock
     rclpy.init()
     node = rclpy.create_node(f"floor_{name}")

@@ -26,7 +26,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ticks", type=int, default=3000)
     n = ap.parse_args().ticks
-    import feed_axis_msgs.msg as fam
+    import feed_axis_sim.msg as fam
     from rclpy.serialization import deserialize_message, serialize_message
 
     from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg

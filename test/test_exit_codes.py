@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from installed import package_prefix
+
 from feed_axis_sim import exit_codes
 from feed_axis_sim.launcher import LaunchError
 
@@ -47,7 +49,7 @@ def test_a_diverging_plant_ends_the_launch_with_the_divergence_code(servo_config
 def test_a_node_refuses_a_bad_parameter_with_the_parameter_code(tmp_path):
     """A node executable started with a parameter its schema refuses exits with PARAMETER."""
     from feed_axis_sim.launcher import ros_environment
-    exe = Path(sys.prefix) / "lib/feed_axis_sim/axis_controller"
+    exe = package_prefix() / "lib/feed_axis_sim/axis_controller"
     out = subprocess.run([str(exe), "--ros-args", "--params-file", str(ROOT / "config/servo_axis.yaml"),
                           "-p", "controller.kv_per_min:=-1.0"], capture_output=True, text=True, timeout=120,
                          env=ros_environment())

@@ -1,8 +1,9 @@
 """Message types for rosbags, registered from the interface package's own .msg files.
 
-The .msg texts are read from the installed interface package (``share/feed_axis_msgs/msg``
-under the environment's prefix, as rosidl installs it) or, in a source checkout, from
-``msg_defs/msg``; nothing is duplicated by hand.
+The .msg texts are read from the installed package (``share/feed_axis_sim/msg`` under the
+environment's prefix, as rosidl installs them) or, in a source checkout, from ``msg_defs/msg``;
+nothing is duplicated by hand. Bags written while the interfaces were a package of their own
+(``feed_axis_msgs``) name their types with that package: :func:`current_type` maps them.
 """
 from __future__ import annotations
 
@@ -17,9 +18,17 @@ from rosbags.typesys.store import Typestore
 
 from feed_axis_sim.bag.errors import BagError
 
-__all__ = ["typestore", "msg_dir", "MSG_PACKAGE", "BagTypes"]
+__all__ = ["typestore", "msg_dir", "MSG_PACKAGE", "LEGACY_MSG_PACKAGE", "current_type", "BagTypes"]
 
-MSG_PACKAGE = "feed_axis_msgs"
+MSG_PACKAGE = "feed_axis_sim"
+LEGACY_MSG_PACKAGE = "feed_axis_msgs"
+
+
+def current_type(msgtype: str) -> str:
+    """``msgtype`` as the installed package names it: ``feed_axis_msgs/msg/X`` (an older bag's
+    name for the same interface) is ``feed_axis_sim/msg/X``; every other name is itself."""
+    pkg, sep, rest = msgtype.partition("/")
+    return f"{MSG_PACKAGE}/{rest}" if sep and pkg == LEGACY_MSG_PACKAGE else msgtype
 
 
 def msg_dir() -> Path:
@@ -38,7 +47,7 @@ def msg_dir() -> Path:
 
 @lru_cache(maxsize=1)
 def typestore() -> Typestore:
-    """The Kilted typestore plus feed_axis_msgs."""
+    """The Kilted typestore plus the package's own interfaces."""
     ts = get_typestore(Stores.ROS2_KILTED)
     types: dict[str, Any] = {}
     for f in sorted(msg_dir().glob("*.msg")):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from feed_axis_msgs.msg import DriveCommand, PlantState
+from feed_axis_sim.msg import DriveCommand, PlantState
 from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node

@@ -20,13 +20,14 @@ from rosgraph_msgs.msg import Clock
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.reader import iter_raw, topic_types
+from feed_axis_sim.bag.typestore import current_type
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.timebase import seconds, split_ns
 
 
 def message_class(msgtype: str) -> type:
-    """The generated message class of ``pkg/msg/Name``."""
-    pkg, kind, name = msgtype.split("/")
+    """The generated message class of ``pkg/msg/Name`` (an older bag's name mapped to the installed one)."""
+    pkg, kind, name = current_type(msgtype).split("/")
     cls: type = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
     return cls
 

@@ -1,8 +1,8 @@
 """The setpoint generator's ROS cell interfaces (realtime): the ``move_axes`` action
-(feed_axis_msgs/action/MoveAxes), ``joint_trajectory`` (trajectory_msgs/JointTrajectory), a
+(feed_axis_sim/action/MoveAxes), ``joint_trajectory`` (trajectory_msgs/JointTrajectory), a
 ros2_control command stream (sensor_msgs/JointState on ``command_topic``, default
 ``joint_commands``, as topic_based_ros2_control's TopicBasedSystem publishes) and the
-``run_control`` service (feed_axis_msgs/srv/RunControl). The motion and the arbitration
+``run_control`` service (feed_axis_sim/srv/RunControl). The motion and the arbitration
 between inputs live in :mod:`feed_axis_sim.control.trajectory`; this module converts messages.
 
 Joint names (``ros.joint_names``) map index by index onto the machine's axes; a message may
@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from feed_axis_msgs.action import MoveAxes
-from feed_axis_msgs.msg import DriveCommand, TcpDeviation
-from feed_axis_msgs.srv import RunControl
+from feed_axis_sim.action import MoveAxes
+from feed_axis_sim.msg import DriveCommand, TcpDeviation
+from feed_axis_sim.srv import RunControl
 from rclpy.action.server import ActionServer, CancelResponse, GoalResponse
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future

@@ -19,7 +19,7 @@ import time
 from typing import Any
 
 import numpy as np
-from feed_axis_msgs.msg import DriveCommand, PlantState, RunStatus
+from feed_axis_sim.msg import DriveCommand, PlantState, RunStatus
 from rclpy.clock import Clock as RosClock
 from rclpy.clock_type import ClockType
 from rclpy.duration import Duration

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import feed_axis_msgs.msg as fam
+import feed_axis_sim.msg as fam
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns

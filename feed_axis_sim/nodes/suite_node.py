@@ -13,7 +13,7 @@ import os
 import time
 from typing import Any, Callable
 
-import feed_axis_msgs.msg as fam
+import feed_axis_sim.msg as fam
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.task import Future
 

@@ -128,9 +128,9 @@ class StatusSample(_Record):
 
 #: topic (relative name) -> (message type, record class); machines may replace "setpoint"
 TOPIC_TYPES = {
-    "setpoint": ("feed_axis_msgs/msg/AxisSetpoint", SetpointSample),
-    "command": ("feed_axis_msgs/msg/DriveCommand", CommandSample),
-    "state": ("feed_axis_msgs/msg/PlantState", StateSample),
-    "tcp_deviation": ("feed_axis_msgs/msg/TcpDeviation", DeviationSample),
-    "run_status": ("feed_axis_msgs/msg/RunStatus", StatusSample),
+    "setpoint": ("feed_axis_sim/msg/AxisSetpoint", SetpointSample),
+    "command": ("feed_axis_sim/msg/DriveCommand", CommandSample),
+    "state": ("feed_axis_sim/msg/PlantState", StateSample),
+    "tcp_deviation": ("feed_axis_sim/msg/TcpDeviation", DeviationSample),
+    "run_status": ("feed_axis_sim/msg/RunStatus", StatusSample),
 }

@@ -89,7 +89,7 @@ class StepperStageMachine:
     """The stepper-driven micro-stage: pulse train -> driver -> refined plant."""
 
     name = "stepper_stage"
-    setpoint_type = ("feed_axis_msgs/msg/PulseTrain", PulseTrainSample)
+    setpoint_type = ("feed_axis_sim/msg/PulseTrain", PulseTrainSample)
 
     @staticmethod
     def parameter_classes() -> dict[str, type]:

@@ -505,7 +505,7 @@ def test_bulk_cdr_decoding_matches_rosbags_and_falls_back(servo):
     from feed_axis_sim.bag.typestore import typestore
     from feed_axis_sim.bag.writer import record_to_message
     ts = typestore()
-    t = "feed_axis_msgs/msg/AxisSetpoint"
+    t = "feed_axis_sim/msg/AxisSetpoint"
     _, res, _ = servo
     recs = res.records["setpoint"][:50]
     raws = [RawMessage(t, bytes(ts.serialize_cdr(record_to_message(ts, t, r), t)), ts) for r in recs]

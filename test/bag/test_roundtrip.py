@@ -23,12 +23,12 @@ from feed_axis_sim.sim.records import (CommandSample, DeviationSample, PulseTrai
 
 N = 60
 TOPICS = {
-    "/setpoint": "feed_axis_msgs/msg/AxisSetpoint",
-    "/pulse_train": "feed_axis_msgs/msg/PulseTrain",
-    "/command": "feed_axis_msgs/msg/DriveCommand",
-    "/state": "feed_axis_msgs/msg/PlantState",
-    "/tcp_deviation": "feed_axis_msgs/msg/TcpDeviation",
-    "/run_status": "feed_axis_msgs/msg/RunStatus",
+    "/setpoint": "feed_axis_sim/msg/AxisSetpoint",
+    "/pulse_train": "feed_axis_sim/msg/PulseTrain",
+    "/command": "feed_axis_sim/msg/DriveCommand",
+    "/state": "feed_axis_sim/msg/PlantState",
+    "/tcp_deviation": "feed_axis_sim/msg/TcpDeviation",
+    "/run_status": "feed_axis_sim/msg/RunStatus",
 }
 INFO = {"feed_axis_sim.machine": "servo_axis", "feed_axis_sim.clock_mode": "batch"}
 

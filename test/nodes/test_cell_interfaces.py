@@ -28,9 +28,9 @@ class Client:
     def __init__(self, ns: str = "") -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from feed_axis_msgs.action import MoveAxes
-        from feed_axis_msgs.msg import AxisSetpoint
-        from feed_axis_msgs.srv import RunControl
+        from feed_axis_sim.action import MoveAxes
+        from feed_axis_sim.msg import AxisSetpoint
+        from feed_axis_sim.srv import RunControl
         from rcl_interfaces.srv import SetParameters
         from rclpy.action import ActionClient
         from rclpy.executors import SingleThreadedExecutor

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import feed_axis_msgs.msg as fam
+import feed_axis_sim.msg as fam
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings

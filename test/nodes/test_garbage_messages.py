@@ -26,7 +26,7 @@ WILD = [math.nan, math.inf, -math.inf, 1e308, -1e308, 0.4, 1e-320]
 
 def _garbage(rng: random.Random, k: int, period_ns: int):
     """(topic, message) number k: a cycle over the kinds of malformed message."""
-    import feed_axis_msgs.msg as fam
+    import feed_axis_sim.msg as fam
     v = lambda: rng.choice(WILD)                        # noqa: E731
     seq = rng.choice([0, 1, k, 10**9, 2**63, 2**64 - 1])
     kind = k % 12
@@ -82,7 +82,7 @@ def _floats(msg) -> list[float]:
 
 def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_a_suite_signal(
         servo_config_path, tmp_path):
-    import feed_axis_msgs.msg as fam
+    import feed_axis_sim.msg as fam
     from diagnostic_msgs.msg import DiagnosticArray
     proc = launch_suite(servo_config_path, "--mode", "realtime", "--duration", "7", "--record", str(tmp_path),
                         "--name", "fz", "--json")

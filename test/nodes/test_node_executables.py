@@ -3,18 +3,19 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from installed import package_prefix
 
 from feed_axis_sim.launcher import NODES, ros_environment
 from harness import Probe
 
 pytestmark = pytest.mark.ros
 
-PREFIX = Path(sys.prefix)
+PREFIX = package_prefix()
 ALL_NODES = NODES + ("recorder", "bag_player")
 
 
@@ -27,8 +28,8 @@ def test_installed_layout_is_that_of_an_ament_python_package():
         exe = PREFIX / "lib/feed_axis_sim" / node
         assert exe.is_file() and os.access(exe, os.X_OK), node
     # the interface package, built by rosidl
-    assert (PREFIX / "share/feed_axis_msgs/msg/PlantState.msg").exists()
-    from feed_axis_msgs.msg import PlantState  # noqa: F401
+    assert (PREFIX / "share/feed_axis_sim/msg/PlantState.msg").exists()
+    from feed_axis_sim.msg import PlantState  # noqa: F401
 
 
 @pytest.fixture()
@@ -47,7 +48,7 @@ def _start(node: str, *extra: str) -> subprocess.Popen:
 
 def _inputs(node):
     """Publishers of a setpoint and a state stream, for the nodes that need them."""
-    from feed_axis_msgs.msg import AxisSetpoint, PlantState
+    from feed_axis_sim.msg import AxisSetpoint, PlantState
     sp_pub = node.create_publisher(AxisSetpoint, "setpoint", 10)
     st_pub = node.create_publisher(PlantState, "state", 10)
 
@@ -68,7 +69,7 @@ def _inputs(node):
 def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, topic, msg_type, needs_inputs):
     """The consumers answer what they are fed (the generator and the plant start with the
     graph: test_standalone_start.py)."""
-    import feed_axis_msgs.msg as fam
+    import feed_axis_sim.msg as fam
     pnode = probe.node
     got = []
     from rclpy.qos import qos_profile_sensor_data       # the realtime streams are best effort
@@ -89,7 +90,7 @@ def test_node_executable_starts_with_the_params_file_and_publishes(probe, node, 
 
 
 def test_recorder_executable_writes_what_it_hears(probe, tmp_path):
-    from feed_axis_msgs.msg import RunStatus
+    from feed_axis_sim.msg import RunStatus
     pnode = probe.node
     feed = _inputs(pnode)
     from feed_axis_sim.nodes.qos import status_qos

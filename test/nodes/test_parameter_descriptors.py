@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from installed import package_prefix
+
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.launcher import ros_environment
@@ -20,7 +22,7 @@ from feed_axis_sim.sim.machines import machine_schema
 
 pytestmark = pytest.mark.ros
 
-PREFIX = Path(sys.prefix)
+PREFIX = package_prefix()
 CONFIG = Path(__file__).resolve().parents[2] / "config/servo_axis.yaml"
 FILE = flatten(load_parameter_file(CONFIG))
 SCHEMA = machine_schema("servo_axis")

@@ -42,7 +42,7 @@ def _kill_during_a_realtime_run(config, tmp_path, node):
     """Start a recorded realtime run, SIGKILL ``node`` once it steps, watch run_status and
     the commands until the launcher exits. Returns (proc, stderr, t_kill, clock_at_kill_s,
     status events [(t, msg)], commands [(seq, voltages and speed setpoints)])."""
-    from feed_axis_msgs.msg import DriveCommand, RunStatus
+    from feed_axis_sim.msg import DriveCommand, RunStatus
     from rclpy.qos import qos_profile_sensor_data
 
     from feed_axis_sim.nodes.qos import status_qos

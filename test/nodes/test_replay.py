@@ -33,7 +33,7 @@ def test_replaying_the_setpoints_of_a_lockstep_run_reproduces_it(servo_config_pa
 
 def test_replay_publishes_the_recorded_topics(servo_config_path, tmp_path):
     import rclpy
-    from feed_axis_msgs.msg import AxisSetpoint
+    from feed_axis_sim.msg import AxisSetpoint
     sim = _cli("simulate", str(servo_config_path), "--duration", "0.3", "--record", str(tmp_path), "--name", "r")
     assert sim.returncode == 0, sim.stderr
     rclpy.init()

@@ -16,7 +16,7 @@ def test_an_external_clock_at_half_speed_drives_a_realtime_run(servo_config_path
     """The run's tick 0 is on the external clock's timebase (a bag's time, far from the
     machine's monotonic clock) and the run ends only once that clock has passed tick 0 plus
     the run's duration, however fast the wall clock went meanwhile."""
-    from feed_axis_msgs.msg import RunStatus
+    from feed_axis_sim.msg import RunStatus
     from rosgraph_msgs.msg import Clock
 
     from feed_axis_sim.nodes.qos import status_qos

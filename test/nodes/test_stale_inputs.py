@@ -26,7 +26,7 @@ pytestmark = pytest.mark.ros
     ("plant_integrator", "axis_controller", "state stale for"),
 ], ids=["controller-stalls", "plant-stalls"])
 def test_a_stalled_producer_is_detected_and_its_consumer_goes_safe(servo_config_path, stalled, detector, text):
-    from feed_axis_msgs.msg import RunStatus
+    from feed_axis_sim.msg import RunStatus
 
     from feed_axis_sim.nodes.qos import status_qos
     proc = launch_suite(servo_config_path, "--mode", "realtime", "--processes", "--duration", "30")

@@ -10,12 +10,14 @@ from pathlib import Path
 
 import pytest
 
+from installed import package_prefix
+
 from feed_axis_sim.graph import NODES, RECORDER
 from feed_axis_sim.launcher import ros_environment
 
 pytestmark = pytest.mark.ros
 
-PREFIX = Path(sys.prefix)
+PREFIX = package_prefix()
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
