@@ -58,6 +58,8 @@ foreach(_entry ${_entry_points})
     FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
   install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/executables/${CMAKE_MATCH_1}" DESTINATION lib/${PROJECT_NAME})
 endforeach()
+# the project's command line on the PATH of a sourced workspace too
+install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/executables/feed-axis-sim" DESTINATION bin)
 
 install(DIRECTORY config launch DESTINATION share/${PROJECT_NAME})
 

@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 
-.PHONY: setup demo test test-all bench bench-smoke clean
+.PHONY: setup demo test test-slow test-all bench bench-smoke clean
 
 setup:
 	@bash scripts/setup.sh
@@ -16,6 +16,10 @@ test: setup
 	@$(VENV)/bin/ruff check -q feed_axis_sim test bench launch
 	@$(VENV)/bin/mypy
 	@$(ENV) $(PY) -m pytest -q test
+
+# the slow set alone: reference runs, the workspace build with its colcon test (CI runs it after make test)
+test-slow: setup
+	@$(ENV) $(PY) -m pytest -q -m slow test
 
 test-all: setup
 	@$(ENV) $(PY) -m pytest -q -m "slow or not slow" test

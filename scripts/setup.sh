@@ -70,8 +70,6 @@ if [ ! -f "$STAMPS/colcon-$src_hash" ]; then
   # a venv set up when the package was ament_python carries its develop links: drop them
   site=$(python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
   rm -f "$site/feed_axis_sim-develop.pth" "$site/feed-axis-sim.egg-link"
-  # the CLI is an executable of the package: put it on the venv's PATH as well
-  ln -sf ../lib/feed_axis_sim/feed-axis-sim "$VENV/bin/feed-axis-sim"
   rm -f "$STAMPS"/colcon-*
   touch "$STAMPS/colcon-$src_hash"
 fi
