@@ -27,7 +27,9 @@
       start: [0.4, 0.0, 0.0]    # [m] x, y, z at t = 0 (the paper does not state it; x = 0 is the symmetric case)
       v: 0.3                    # [m/s] 18 m/min, paper Section 5
     monitor:
-      tolerance: 20.0e-6        # [m] contour tunnel half-width per direction on the TCP
+      # [m] contour tunnel half-width per direction on the TCP, as contour monitoring is commissioned: 1.5 x the deviation of the machine's fastest correct move
+      # (its reference cycle at 18 m/min: 100 um in X, following error and structure), rounded up
+      tolerance: 150.0e-6
     ros:
       joint_names: ['x', 'y', 'z']   # one joint per axis (quoted: ROS reads a bare y as a boolean)
       frame_id: machine

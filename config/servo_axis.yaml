@@ -103,7 +103,9 @@
       dwell: 0.5                # [s]
       repeat: 1
     monitor:
-      tolerance: 50.0e-6        # [m] tolerance tunnel half-width on the slide (TCP) deviation
+      # [m] tolerance tunnel half-width on the slide (TCP) deviation, as contour monitoring is commissioned: 1.5 x the deviation of the machine's fastest correct move
+      # (its reference cycle at v_max, a_max, j_max: 121.5 um), rounded up; a breach means a fault
+      tolerance: 200.0e-6
     ros:
       joint_names: [x]          # one joint per axis
       frame_id: machine         # header.frame_id of joint_states

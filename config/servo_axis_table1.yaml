@@ -112,7 +112,7 @@
       dwell: 0.5                # [s]
       repeat: 1
     monitor:
-      tolerance: 50.0e-6        # [m] tolerance tunnel half-width on the slide (TCP) deviation
+      tolerance: 50.0e-6        # [m] tolerance tunnel half-width on the slide (TCP) deviation (the Table 1 study's band)
     ros:
       joint_names: [x]          # one joint per axis
       frame_id: machine         # header.frame_id of joint_states

@@ -28,7 +28,9 @@
       t_start: 0.01             # [s] first pulse
       settle: 0.08              # [s] run time after the last pulse
     monitor:
-      tolerance: 5.0e-6         # [m] one full step: the deviation from the ideal pulse position
+      # [m] tunnel on the deviation from the ideal pulse position, as contour monitoring is commissioned: 1.5 x the deviation of the machine's fastest correct move
+      # (its reference strokes: 8.3 um, 1.7 full steps), rounded up to 3 full steps; a breach means a fault
+      tolerance: 15.0e-6
     ros:
       joint_names: [x]          # the table's axis
       frame_id: stage

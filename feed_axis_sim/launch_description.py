@@ -8,7 +8,9 @@ Starts the graph of the project's launcher (:mod:`feed_axis_sim.launcher`): a pr
 node, or with ``container:=true`` (the default in realtime) every node of the machine in one process and one executor
 (the ``suite_container`` executable). Supervised: a node that exits non-zero shuts the
 whole launch down and ``ros2 launch`` returns 1; when every node has exited 0 the launch ends
-with 0. ``launch`` and ``launch_ros`` come with ROS 2 and are imported only when called.
+with 0. An argument value that cannot run is refused before any node starts, with one line
+naming the argument, and exit 1. ``launch`` and ``launch_ros`` come with ROS 2 and are
+imported only when called.
 """
 from __future__ import annotations
 
@@ -19,43 +21,45 @@ from typing import Any
 from feed_axis_sim.graph import CONTAINER, RECORDER, nodes_of_run
 from feed_axis_sim.params import realtime_profile
 
-__all__ = ["suite_launch_description", "suite_processes", "gain_warning", "on_node_exit", "NodeFailed", "PACKAGE"]
+__all__ = ["suite_launch_description", "suite_processes", "check_arguments", "gain_warning", "on_node_exit",
+           "fail_launch", "start_suite", "PACKAGE", "CHOICES", "NO_PROFILE"]
 
 PACKAGE = "feed_axis_sim"
 _BOOL = ["true", "false"]
-#: what the gain warning suggests to a ros2 launch user
-_GAIN_REMEDY = "realtime_profile:=auto (the package's config/realtime/servo_axis.yaml)"
+#: the closed arguments' values; checked by :func:`check_arguments` (one line each, not
+#: DeclareLaunchArgument's own check, which logs the refusal twice and as an exception)
+CHOICES = {"clock_mode": ["lockstep", "realtime"], "use_sim_time": _BOOL, "record": _BOOL,
+           "container": ["auto", *_BOOL]}
+#: ``realtime_profile:=none``: the parameter file as it is (a shell cannot pass an empty value)
+NO_PROFILE = "none"
+#: what the gain warning suggests to a ros2 launch user (docs/ros_cell.md)
+_GAIN_REMEDY = "realtime_profile:=auto (the package's config/realtime/servo_axis.yaml: the drive closes the velocity loop)"
 
 
-class NodeFailed(RuntimeError):
-    """A node of the suite exited non-zero (raised into the launch loop, which stops the launch)."""
-
-
-def _arguments(config_file: str) -> list[tuple[str, Any, str, list[str] | None]]:
-    """(name, default, description, choices) of every launch argument."""
+def _arguments(config_file: str) -> list[tuple[str, Any, str]]:
+    """(name, default, description) of every launch argument (the closed ones' values: CHOICES)."""
     from launch.substitutions import PathJoinSubstitution
     from launch_ros.substitutions import FindPackageShare
     machine = Path(config_file).stem
     return [
         ("params_file", PathJoinSubstitution([FindPackageShare(PACKAGE), "config", config_file]),
-         "ROS 2 parameter file (/**: ros__parameters:) of the machine, for every node", None),
+         "ROS 2 parameter file (/**: ros__parameters:) of the machine, for every node"),
         ("clock_mode", "lockstep", "lockstep: simulated time, deterministic, as fast as the machine "
-         "allows; realtime: wall-clock loops, latest-value streams", ["lockstep", "realtime"]),
-        ("duration", "0.0", "simulated time to run [s]; 0: the length of the setpoint cycle of the parameter file", None),
-        ("namespace", "", "namespace of every node, topic, service and action (/diagnostics stays absolute)", None),
-        ("use_sim_time", "false", "true: the realtime loops run on an external /clock", _BOOL),
+         "allows; realtime: wall-clock loops, latest-value streams"),
+        ("duration", "0.0", "simulated time to run [s]; 0: the length of the setpoint cycle of the parameter file"),
+        ("namespace", "", "namespace of every node, topic, service and action (/diagnostics stays absolute)"),
+        ("use_sim_time", "false", "true: the realtime loops run on an external /clock"),
         ("record", "true", "record every stream and run_status to record_dir/run_name "
-         "(rosbag2 layout, MCAP); false: no recorder", _BOOL),
-        ("record_dir", "bags", "directory of the bags", None),
+         "(rosbag2 layout, MCAP); false: no recorder"),
+        ("record_dir", "bags", "directory of the bags"),
         # computed now, once: every node of this launch records under the same name
         ("run_name", time.strftime(f"{machine}_%Y%m%d_%H%M%S"),
-         "name of the bag; a bag of that name that exists already is refused (the recorder exits 3)", None),
+         "name of the bag; a bag of that name that exists already is refused (the recorder exits 3)"),
         ("container", "auto", "true: every node in one process and one executor (suite_container); "
-         "false: a process per node; auto: composed in realtime, a process per node in lockstep",
-         ["auto", "true", "false"]),
+         "false: a process per node; auto: composed in realtime, a process per node in lockstep"),
         ("realtime_profile", "auto", "realtime only: a parameter file applied over params_file; auto: the "
          "package's config/realtime/<machine>.yaml (the rates and gains a realtime run holds on a small "
-         "machine), '' for none", None),
+         f"machine); {NO_PROFILE}: the parameter file as it is"),
     ]
 
 
@@ -64,6 +68,40 @@ def _duration(text: str) -> float:
         return float(text)
     except ValueError:
         raise ValueError(f"launch argument duration:={text!r} is not a number of seconds") from None
+
+
+def fail_launch(context: Any, line: str) -> list[Any]:
+    """End the launch with exit code 1 and ``line`` as its one error line.
+
+    ``LaunchService.run_async`` returns 1 when its asyncio exception handler is called (it
+    installs one "to make sure we return non-0 when there are errors"; asyncio's default
+    handler then logs the message), or when an exception reaches its loop, which it logs as
+    "Caught exception in launch (see debug for traceback)". The handler gives the one line
+    without the traceback wording; the Shutdown stops every process.
+    """
+    from launch.actions import Shutdown
+    loop = getattr(context, "asyncio_loop", None)
+    if loop is not None:
+        loop.call_exception_handler({"message": f"[{PACKAGE}] {line}"})
+    return [Shutdown(reason=line)]
+
+
+def check_arguments(context: Any) -> list[Any]:
+    """OpaqueFunction, first of the launch: every argument value the suite cannot run with is
+    refused before anything starts, with one line naming the argument (:func:`fail_launch`)."""
+    arg = context.launch_configurations
+    for name, values in CHOICES.items():
+        if arg[name] not in values:
+            return fail_launch(context, f"launch argument {name}:={arg[name]!r} is not one of {', '.join(values)}")
+    try:
+        _duration(arg["duration"])
+    except ValueError as err:
+        return fail_launch(context, str(err))
+    profile = arg["realtime_profile"]
+    if profile not in ("auto", NO_PROFILE, "") and not Path(profile).is_file():
+        return fail_launch(context, f"launch argument realtime_profile:={profile!r} is not a file "
+                                    f"(auto, {NO_PROFILE} or a parameter file)")
+    return []
 
 
 def suite_processes(context: Any) -> list[Any]:
@@ -90,7 +128,7 @@ def suite_processes(context: Any) -> list[Any]:
 
 def _realtime_profile(arg: dict[str, str]) -> list[str]:
     """The realtime profile to apply over params_file: none in lockstep."""
-    if arg["clock_mode"] != "realtime" or not arg["realtime_profile"]:
+    if arg["clock_mode"] != "realtime" or arg["realtime_profile"] in (NO_PROFILE, ""):
         return []
     if arg["realtime_profile"] != "auto":
         return [arg["realtime_profile"]]
@@ -99,9 +137,10 @@ def _realtime_profile(arg: dict[str, str]) -> list[str]:
 
 
 def gain_warning(context: Any) -> list[Any]:
-    """OpaqueFunction: in realtime, the launcher's warning when the servo axis's velocity loop
-    has no margin for a command one period late."""
-    from launch.actions import LogInfo
+    """OpaqueFunction: in realtime, the launcher's warning (at WARN, on the launch's
+    ``feed_axis_sim`` logger) when the servo axis's velocity loop has no margin for a command
+    one period late."""
+    import launch.logging
     from feed_axis_sim.cli import delay_margin_warning
     from feed_axis_sim.params import ParameterError, load_run_config
     arg = context.launch_configurations
@@ -112,19 +151,28 @@ def gain_warning(context: Any) -> list[Any]:
     except ParameterError:
         return []          # every node refuses the file with one line and exits 2: the launch stops
     warning = delay_margin_warning(cfg, _GAIN_REMEDY)
-    return [LogInfo(msg=f"warning: {warning}")] if warning else []
+    if warning:
+        launch.logging.get_logger(PACKAGE).warning(warning)
+    return []
 
 
-def on_node_exit(event: Any, context: Any) -> None:
-    """OnProcessExit: a node that exits non-zero stops the launch, and ros2 launch returns 1.
+def start_suite(context: Any) -> list[Any]:
+    """OpaqueFunction: the arguments checked, then the gain warning and the node processes."""
+    return check_arguments(context) or gain_warning(context) + suite_processes(context)
 
-    LaunchService.run_async returns 1 only when an exception reaches its loop, which it logs
-    and answers with a Shutdown of every process; a Shutdown action alone ends it with 0.
-    Exit 0 needs nothing: once every node has exited the launch is idle and ends with 0.
-    Once the launch shuts down (a failure, Ctrl-C) the exits it causes are not failures.
-    """
-    if event.returncode != 0 and not context.is_shutdown:
-        raise NodeFailed(f"{event.process_name} exited with code {event.returncode}: the launch is stopped")
+
+def on_node_exit(event: Any, context: Any) -> list[Any] | None:
+    """OnProcessExit: a node that exits non-zero stops the launch, and ros2 launch returns 1,
+    with one line naming the node and what its code means (:func:`fail_launch`; the node's
+    own log line above it says why). Exit 0 needs nothing: once every node has exited the
+    launch is idle and ends with 0. Once the launch shuts down (a failure, Ctrl-C) the exits
+    it causes are not failures."""
+    if event.returncode == 0 or context.is_shutdown:
+        return None
+    from feed_axis_sim.exit_codes import MEANING
+    code = event.returncode
+    meaning = f"killed by signal {-code}" if code < 0 else MEANING.get(code, "a node failed")
+    return fail_launch(context, f"{event.process_name} exited with code {code} ({meaning}): the launch is stopped")
 
 
 def suite_launch_description(config_file: str) -> Any:
@@ -134,9 +182,10 @@ def suite_launch_description(config_file: str) -> Any:
     from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler
     from launch.event_handlers import OnProcessExit
 
+    def described(description: str, name: str) -> str:
+        return f"{description} ({'|'.join(CHOICES[name])})" if name in CHOICES else description
+
     return LaunchDescription(
-        [DeclareLaunchArgument(name, default_value=default, description=description, choices=choices)
-         for name, default, description, choices in _arguments(config_file)]
-        + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)),
-           OpaqueFunction(function=gain_warning),
-           OpaqueFunction(function=suite_processes)])
+        [DeclareLaunchArgument(name, default_value=default, description=described(description, name))
+         for name, default, description in _arguments(config_file)]
+        + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)), OpaqueFunction(function=start_suite)])

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from feed_axis_sim.graph import CONTAINER, NODES
-from feed_axis_sim.launch_description import NodeFailed, on_node_exit
+from feed_axis_sim.launch_description import CHOICES, NO_PROFILE, on_node_exit
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.py"))
@@ -44,9 +44,7 @@ class _DeclareLaunchArgument(_Entity):
         self.name, self.default_value, self.description, self.choices = name, default_value, description, choices
 
     def execute(self, context) -> None:
-        value = context.launch_configurations.setdefault(self.name, _perform(self.default_value, context))
-        if self.choices is not None and value not in self.choices:
-            raise RuntimeError(f"Argument '{self.name}' provided value '{value}' is not valid")
+        context.launch_configurations.setdefault(self.name, _perform(self.default_value, context))
 
 
 class _PathJoinSubstitution(_Entity):
@@ -81,10 +79,36 @@ class _ParameterValue(_Entity):
         self.value, self.value_type = value, value_type
 
 
-class _LogInfo(_Entity):
-    @property
-    def msg(self) -> str:
-        return self.kwargs["msg"]
+class _Shutdown(_Entity):
+    pass
+
+
+class _Logs:
+    """launch.logging.get_logger's loggers, recording (level, message)."""
+
+    def __init__(self) -> None:
+        self.records: list[tuple[str, str]] = []
+
+    def get_logger(self, name: str | None = None) -> Any:
+        logs = self
+
+        class _Logger:
+            def warning(self, msg: str) -> None:
+                logs.records.append(("WARNING", msg))
+
+            def error(self, msg: str) -> None:
+                logs.records.append(("ERROR", msg))
+        return _Logger()
+
+
+class _Loop:
+    """The launch's asyncio loop, as far as fail_launch uses it: its exception handler."""
+
+    def __init__(self) -> None:
+        self.errors: list[str] = []
+
+    def call_exception_handler(self, context: dict) -> None:
+        self.errors.append(context["message"])
 
 
 def _perform(value: Any, context) -> str:
@@ -95,15 +119,22 @@ class _Context:
     def __init__(self) -> None:
         self.launch_configurations: dict[str, str] = {}
         self.is_shutdown = False
+        self.asyncio_loop = _Loop()
+
+
+LOGS = _Logs()
 
 
 @pytest.fixture(params=["stand-ins", "launch"])
 def api(request, monkeypatch) -> str:
     """'stand-ins': modules of stand-ins in place of launch / launch_ros; 'launch': the real
     packages (skipped where they are not installed)."""
+    LOGS.records.clear()
     if request.param == "launch":
-        pytest.importorskip("launch")
+        # (the repository's own launch/ folder imports as a namespace package `launch`)
         actions = pytest.importorskip("launch_ros.actions")
+        logging = pytest.importorskip("launch.logging")
+        monkeypatch.setattr(logging, "get_logger", LOGS.get_logger)
 
         class Node(actions.Node):
             """launch_ros's Node, keeping the arguments it was given (it has no public
@@ -116,12 +147,15 @@ def api(request, monkeypatch) -> str:
         return request.param
     mods = {name: types.ModuleType(name) for name in
             ("launch", "launch.actions", "launch.substitutions", "launch.event_handlers", "launch_ros",
-             "launch_ros.actions", "launch_ros.substitutions", "launch_ros.parameter_descriptions")}
+             "launch_ros.actions", "launch_ros.substitutions", "launch_ros.parameter_descriptions",
+             "launch.logging")}
+    mods["launch"].logging = mods["launch.logging"]
+    mods["launch.logging"].get_logger = LOGS.get_logger
     for mod, cls, impl in (("launch", "LaunchDescription", _LaunchDescription),
                            ("launch.actions", "DeclareLaunchArgument", _DeclareLaunchArgument),
                            ("launch.actions", "OpaqueFunction", _OpaqueFunction),
                            ("launch.actions", "RegisterEventHandler", _RegisterEventHandler),
-                           ("launch.actions", "LogInfo", _LogInfo),
+                           ("launch.actions", "Shutdown", _Shutdown),
                            ("launch.event_handlers", "OnProcessExit", _OnProcessExit),
                            ("launch.substitutions", "PathJoinSubstitution", _PathJoinSubstitution),
                            ("launch_ros.actions", "Node", type("Node", (_Entity,), {})),
@@ -136,7 +170,9 @@ def api(request, monkeypatch) -> str:
 def _context(api: str):
     if api == "launch":
         from launch import LaunchContext
-        return LaunchContext()
+        context = LaunchContext()
+        context._set_asyncio_loop(_Loop())
+        return context
     return _Context()
 
 
@@ -153,11 +189,13 @@ def _kind(entity) -> str:
 
 def _run(api: str, path: Path, **arguments: str) -> tuple[Any, list[dict], list[str]]:
     """Evaluate the launch file with ``arguments`` as `ros2 launch` would: (context, the node
-    processes it starts, the messages it logs)."""
+    processes it starts, the warnings it logs). A refusal: no node, a Shutdown, and one line
+    to the launch's exception handler (``context.asyncio_loop.errors``)."""
     ld = _load(path)
     context = _context(api)
     context.launch_configurations.update(arguments)
-    nodes, logs = [], []
+    nodes, shutdowns = [], []
+    LOGS.records.clear()
     for e in ld.entities:
         if _kind(e) == "DeclareLaunchArgument":
             e.execute(context)
@@ -166,9 +204,10 @@ def _run(api: str, path: Path, **arguments: str) -> tuple[Any, list[dict], list[
             for out in e.execute(context) or []:
                 if _kind(out) == "Node":
                     nodes.append(_node(out, context))
-                elif _kind(out) == "LogInfo":
-                    logs.append(_text(out.msg, context))
-    return context, nodes, logs
+                elif _kind(out) == "Shutdown":
+                    shutdowns.append(out)
+    assert bool(shutdowns) == bool(context.asyncio_loop.errors) and not (nodes and shutdowns)
+    return context, nodes, [m for level, m in LOGS.records if level == "WARNING"]
 
 
 def _node(node, context) -> dict:
@@ -188,11 +227,8 @@ def _node(node, context) -> dict:
             "parameters": params}
 
 
-def _text(msg, context) -> str:
-    if isinstance(msg, str):
-        return msg
-    from launch.utilities import perform_substitutions
-    return perform_substitutions(context, msg)
+def _text(description: Any) -> str:
+    return description if isinstance(description, str) else str(description)
 
 
 def _machine(path: Path) -> str:
@@ -210,9 +246,11 @@ def test_every_argument_has_a_description_and_the_closed_ones_their_choices(path
     args = {e.name: e for e in _load(path).entities if _kind(e) == "DeclareLaunchArgument"}
     assert set(args) == ARGUMENTS
     assert all(a.description and a.description != "no description given" for a in args.values())
-    assert args["clock_mode"].choices == ["lockstep", "realtime"]
-    assert all(args[n].choices == BOOL for n in ("record", "use_sim_time"))
-    assert args["container"].choices == ["auto", *BOOL]
+    # the closed ones name their values (checked by the launch itself, one line on a refusal)
+    assert CHOICES == {"clock_mode": ["lockstep", "realtime"], "record": BOOL, "use_sim_time": BOOL,
+                       "container": ["auto", *BOOL]}
+    assert all(_text(args[n].description).endswith(f"({'|'.join(v)})") for n, v in CHOICES.items())
+    assert NO_PROFILE in _text(args["realtime_profile"].description)
     context, _, _ = _run(api, path)
     defaults = context.launch_configurations
     # the package's parameter file of this machine, installed from config/
@@ -271,21 +309,33 @@ def test_container_auto_composes_the_realtime_graph_only(clock_mode, composed, a
     assert [n["executable"] for n in nodes] == ([CONTAINER] if composed else list(NODES) + ["recorder"])
 
 
-def test_a_value_outside_the_choices_is_refused(api):
-    with pytest.raises(RuntimeError, match="clock_mode"):
-        _run(api, ROOT / "launch/servo_axis.launch.py", clock_mode="bogus")
+@pytest.mark.parametrize("argument, value, says", [
+    ("clock_mode", "bogus", "clock_mode:='bogus' is not one of lockstep, realtime"),
+    ("record", "yes", "record:='yes' is not one of true, false"),
+    ("container", "1", "container:='1' is not one of auto, true, false"),
+    ("duration", "abc", "duration:='abc' is not a number of seconds"),
+    ("realtime_profile", "/nonexistent.yaml", "realtime_profile:='/nonexistent.yaml' is not a file")])
+def test_a_value_that_cannot_run_is_refused_before_any_node_with_one_line(argument, value, says, api):
+    context, nodes, _ = _run(api, ROOT / "launch/servo_axis.launch.py", **{argument: value})
+    assert nodes == [] and len(context.asyncio_loop.errors) == 1
+    assert says in context.asyncio_loop.errors[0] and "Traceback" not in context.asyncio_loop.errors[0]
 
 
-def test_a_duration_that_is_no_number_is_refused_with_its_name(api):
-    with pytest.raises(ValueError, match="duration:='abc' is not a number"):
-        _run(api, ROOT / "launch/servo_axis.launch.py", duration="abc")
+def test_every_documented_argument_value_can_be_passed_from_a_shell(api):
+    """Named values only (a shell cannot pass an empty one to ros2 launch)."""
+    path = ROOT / "launch/servo_axis.launch.py"
+    for name, values in CHOICES.items():
+        for v in values:
+            assert _run(api, path, **{name: v})[1], (name, v)
+    for profile in ("auto", NO_PROFILE, str(ROOT / "config/realtime/servo_axis.yaml")):
+        assert _run(api, path, clock_mode="realtime", realtime_profile=profile)[1], profile
 
 
 def test_realtime_logs_the_launchers_gain_warning(api):
     path = ROOT / "launch/servo_axis.launch.py"
     # without the realtime profile, the 1 kHz file's velocity loop has no margin for a late command
-    _, _, logs = _run(api, path, clock_mode="realtime", realtime_profile="")
-    assert len(logs) == 1 and "unstable with its command 0 or 1 periods late" in logs[0]
+    _, _, logs = _run(api, path, clock_mode="realtime", realtime_profile=NO_PROFILE)
+    assert len(logs) == 1 and "unstable with its command 0 or 1 periods late" in logs[0]      # at WARN
     assert "realtime_profile:=auto" in logs[0]
     assert _run(api, path)[2] == []             # lockstep: no warning
     assert _run(api, path, clock_mode="realtime")[2] == []     # the profile's gains have the margin
@@ -319,10 +369,14 @@ def test_a_node_that_exits_non_zero_stops_the_launch_with_a_non_zero_code(path, 
     assert [_kind(h) for h in handlers] == ["OnProcessExit"]
     (handler,) = handlers
     context = _context(api)
-    # raised into the launch loop: LaunchService logs it, shuts every process down, returns 1
-    with pytest.raises(NodeFailed, match="axis_controller-2 exited with code 2"):
-        handler.handle(_Exited(2), context)
+    # one line to the launch's exception handler (run_async returns 1), a Shutdown of every process
+    (shutdown,) = handler.handle(_Exited(2), context)
+    assert _kind(shutdown) == "Shutdown"
+    assert context.asyncio_loop.errors == [
+        "[feed_axis_sim] axis_controller-2 exited with code 2 (a bad parameter): the launch is stopped"]
     assert not handler.handle(_Exited(0), context)       # a node done: the launch ends when idle
+    handler.handle(_Exited(-9), context)
+    assert "code -9 (killed by signal 9)" in context.asyncio_loop.errors[-1]
 
 
 def test_exits_during_the_shutdown_are_no_new_failure():

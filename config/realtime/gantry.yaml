@@ -20,3 +20,7 @@
       drive_velocity_loop_hz: 1000   # [Hz] the drives close the velocity loops (drives.*.controller.k_p, k_i as tuned at 1 kHz)
     ros:
       realtime_priority: 50     # SCHED_FIFO for the critical path
+    monitor:
+      # [m] the tunnel of this profile's reference cycle (1.53 mm in X and Z: the 8 ms cycle with d = 1), set as in ../gantry.yaml:
+      # 1.5 x the deviation of the fastest correct move, rounded up
+      tolerance: 2.5e-3

@@ -19,3 +19,7 @@
       drive_velocity_loop_hz: 1000   # [Hz] the drive closes the velocity loop (controller.k_p, k_i as tuned at 1 kHz); the NC sends speed setpoints
     ros:
       realtime_priority: 50     # SCHED_FIFO for the critical path (the container, or plant, controller, generator), as ros2_control's thread_priority
+    monitor:
+      # [m] the tunnel of this profile's reference cycle (604 um: the 4 ms cycle with d = 1 lags more than the 1 kHz file), set as in ../servo_axis.yaml:
+      # 1.5 x the deviation of the fastest correct move, rounded up
+      tolerance: 1.0e-3

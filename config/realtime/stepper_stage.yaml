@@ -18,3 +18,7 @@
       command_watchdog_ticks: 20   # [periods] 100 ms of missed slots in a row: safe state (phases off)
     ros:
       realtime_priority: 50     # SCHED_FIFO for the critical path
+    monitor:
+      # [m] the tunnel of this profile's reference cycle (13.3 um at one pulse per 5 ms cycle), set as in ../stepper_stage.yaml:
+      # 1.5 x the deviation of the fastest correct move, rounded up
+      tolerance: 20.0e-6
