@@ -236,7 +236,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
                  progress=lambda st: prog(st.get("sim_time_s", 0.0),
                                           st.get("total_ticks", 0) * cfg.rates.control_period,
                                           st.get("wall_time_s", 0.0)),
-                 timeout=args.timeout)
+                 timeout=args.timeout, only=args.nodes)
     prog.close()
     metrics = _bag_metrics(res.bag) if res.bag else _node_metrics(res.nodes)
     s = _summary(cfg.machine, res.mode, res.sim_time_s, res.wall_time_s, res.startup_s,
@@ -358,6 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--mode", choices=("lockstep", "realtime"), help="clock mode (default: the file's)")
     sp.add_argument("--namespace", help="ROS namespace of the machine's nodes and topics")
     sp.add_argument("--timeout", type=float, help="stop the run after this many wall seconds")
+    sp.add_argument("--nodes", type=lambda v: [n.strip() for n in v.split(",") if n.strip()], metavar="N1,N2",
+                    help="start only these of the run's nodes here; the others run on other hosts with the "
+                         "same command line and their own --nodes (docs/multi_host.md)")
     dep = sp.add_mutually_exclusive_group()
     dep.add_argument("--container", action="store_true", default=None,
                      help="every node composed in one process on one executor (suite_container); "

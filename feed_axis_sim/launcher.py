@@ -23,12 +23,12 @@ import yaml
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.writer import check_record_dir
-from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, nodes_of_run
-from feed_axis_sim.params import RunConfig
+from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, RECORDER, nodes_of_run
+from feed_axis_sim.params import ParameterError, RunConfig
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S
 
-__all__ = ["LaunchError", "LaunchResult", "launch", "NODES", "ros_environment", "STALL_S", "FIRST_TICK_STALL_S", "DEATH_GRACE_S",
+__all__ = ["LaunchError", "LaunchResult", "launch", "select_nodes", "NODES", "ros_environment", "STALL_S", "FIRST_TICK_STALL_S", "DEATH_GRACE_S",
            "TEARDOWN_S"]
 
 #: lockstep: a run whose simulated time does not advance for this long has stalled
@@ -124,23 +124,48 @@ def _stall_message(procs: dict[str, subprocess.Popen[bytes]], status: dict[str, 
             "The run was stopped.")
 
 
+def select_nodes(only: Sequence[str] | None, record: bool) -> list[str]:
+    """The nodes a launch starts here: ``only`` (in the run's start order), or every node of
+    the run (the machine's nodes, and the recorder when the run records) when None.
+
+    Raises
+    ------
+    ParameterError
+        ``only`` is empty or names a node that is not one of the run's.
+    """
+    run = nodes_of_run(record)
+    if only is None:
+        return list(run)
+    unknown = [n for n in only if n not in run]
+    if unknown or not only:
+        hint = " (the recorder runs where --record is given)" if RECORDER in unknown else ""
+        what = f"{', '.join(unknown)} is not a node of this run{hint}" if unknown else "no node given"
+        raise ParameterError("--nodes", f"{what}; its nodes: {', '.join(run)}")
+    return [n for n in run if n in only]
+
+
 def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | None = None, run_name: str | None = None,
            namespace: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
            timeout: float | None = None, use_sim_time: bool = False,
-           overrides: Sequence[tuple[str, Any]] = (), container: bool = False) -> LaunchResult:
+           overrides: Sequence[tuple[str, Any]] = (), container: bool = False,
+           only: Sequence[str] | None = None) -> LaunchResult:
     """Start the suite's nodes on ``param_files`` (each applied over the ones before, as
     repeated ``--params-file``); ``overrides`` (dotted name, value) go to every
     node after the file (``-p name:=value``), as ``--set`` does for ``simulate``. ``cfg`` is
     the configuration they make, validated by the caller. ``container``: every node composed
-    in one process (:mod:`feed_axis_sim.nodes.suite_container`) instead of a process each."""
+    in one process (:mod:`feed_axis_sim.nodes.suite_container`) instead of a process each.
+    ``only``: the run's nodes started here (:func:`select_nodes`); the others run on other
+    hosts of the DDS domain, with the same command line but their own ``only``
+    (docs/multi_host.md). The run is still the whole graph: every node waits for all of it."""
     machine = build_machine(cfg)           # refuse a bad file before any process starts
-    if record_dir:
+    run_nodes = list(nodes_of_run(bool(record_dir)))
+    nodes = select_nodes(only, bool(record_dir))
+    if record_dir and RECORDER in nodes:
         check_record_dir(record_dir)
     t_launch = time.perf_counter()
     t_launch_wall = time.time()
     workdir = Path(tempfile.mkdtemp(prefix="feed_axis_sim_"))
     status_file = workdir / "status.json"
-    nodes = list(nodes_of_run(bool(record_dir)))
     run_name = run_name or time.strftime(f"{cfg.machine}_%Y%m%d_%H%M%S")
     base = [
         "--ros-args", *(a for f in param_files for a in ("--params-file", str(f))),
@@ -158,6 +183,9 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
         base += ["-p", "use_sim_time:=true"]
     if namespace:
         base += ["-r", f"__ns:={namespace if namespace.startswith('/') else '/' + namespace}"]
+    if container and nodes != run_nodes:
+        # the container's own parameter (node-name prefix): the composed nodes do not see it
+        base += ["-p", f"{CONTAINER}:nodes:={','.join(nodes)}"]
     env = ros_environment()
     procs: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
@@ -258,6 +286,6 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
                 pass
     return LaunchResult(nodes=reports, mode=cfg.clock_mode, sim_time_s=float(status.get("sim_time_s", 0.0)),
                         wall_time_s=wall, startup_s=max(0.0, startup),
-                        bag=str(Path(record_dir) / run_name) if record_dir else None,
+                        bag=str(Path(record_dir) / run_name) if record_dir and RECORDER in nodes else None,
                         exit_codes={n: hung.get(n, p.returncode) for n, p in procs.items()},
                         loop=status.get("loop"))

@@ -30,3 +30,20 @@ def test_in_realtime_a_subscription_waits_for_a_producer_of_the_run():
     assert awaits_publisher("command", "realtime", peers)
     # run_status has no single producer
     assert not awaits_publisher("run_status", "realtime", run_peers("", recording=True))
+
+
+def test_a_launch_on_one_host_selects_its_nodes_of_the_run_in_start_order():
+    """``feed-axis-sim launch --nodes``: the nodes run here, in the run's start order; a name
+    that is not one of the run's is refused with the run's nodes (docs/multi_host.md)."""
+    import pytest
+
+    from feed_axis_sim.launcher import select_nodes
+    from feed_axis_sim.params import ParameterError
+    assert select_nodes(None, record=True) == [*NODES, RECORDER]
+    assert select_nodes(["recorder", "setpoint_generator"], record=True) == ["setpoint_generator", RECORDER]
+    with pytest.raises(ParameterError, match="recorder is not a node of this run .the recorder runs where --record"):
+        select_nodes(["recorder"], record=False)
+    with pytest.raises(ParameterError, match="plant is not a node of this run; its nodes: setpoint_generator"):
+        select_nodes(["plant"], record=False)
+    with pytest.raises(ParameterError, match="no node given"):
+        select_nodes([], record=False)

@@ -10,7 +10,8 @@ same topics::
         -p clock_mode:=realtime -p record:=true -p record_dir:=bags
 
 ``record`` (bool, default false) adds the recorder (every node reads it: the plant waits for
-it). The process ends when the run is done; its exit code is the first failing node's, as a
+it). ``nodes`` (comma-separated, default '' = all of the run's) composes only those: the
+others run elsewhere (another process, another host: docs/multi_host.md). The process ends when the run is done; its exit code is the first failing node's, as a
 node's own process would give.
 """
 from __future__ import annotations
@@ -36,15 +37,21 @@ class SuiteContainer(Node):
         super().__init__(CONTAINER)
         self.record = bool(self.declare_parameter(
             "record", False, ParameterDescriptor(description="compose the recorder too", read_only=True)).value)
+        self.nodes = tuple(n for n in str(self.declare_parameter(
+            "nodes", "", ParameterDescriptor(description="comma-separated nodes to compose ('' = every node "
+                                                         "of the run)", read_only=True)).value).split(",") if n)
+        self.composed: list[str] = []
         self.status_file = str(self.declare_parameter(
             "status_file", "", ParameterDescriptor(description="the launcher's status file prefix",
                                                    read_only=True)).value)
 
     def write_report(self, code: int) -> None:
-        """<status_file>.suite_container.json: the process's exit code, CPU time and pid."""
+        """<status_file>.suite_container.json: the process's exit code, CPU time, pid and the
+        nodes it composed."""
         if self.status_file:
             with open(f"{self.status_file}.{CONTAINER}.json", "w") as f:
-                json.dump({"exit_code": code, "cpu_s": time.process_time(), "pid": os.getpid()}, f)
+                json.dump({"exit_code": code, "cpu_s": time.process_time(), "pid": os.getpid(),
+                           "composed": self.composed}, f)
 
 
 def _factory(name: str) -> Callable[[], Node]:
@@ -61,7 +68,9 @@ def main(args: list[str] | None = None) -> int:
         made.append(SuiteContainer())
         yield lambda: made[0]
         for name in nodes_of_run(made[0].record):
-            yield _factory(name)
+            if not made[0].nodes or name in made[0].nodes:
+                made[0].composed.append(name)
+                yield _factory(name)
 
     return run_nodes(factories(), args, report=lambda code: made[0].write_report(code) if made else None)
 

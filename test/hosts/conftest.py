@@ -100,8 +100,8 @@ def finish(proc: subprocess.Popen[str], log: Path, timeout: float = RUN_TIMEOUT_
 
 def discovery_server(host: Host, tmp: Path) -> subprocess.Popen[str]:
     """Fast DDS's discovery server on ``host`` (``fastdds discovery``, the tool the ROS wheels
-    ship in the venv's tools/), listening on the host's address, UDP; returns once its
-    port is bound (bounded)."""
+    ship in the venv's tools/), listening on the host's address, UDP; returns once it says
+    it runs (bounded)."""
     import time
     tool = Path(sys.prefix) / "tools" / "fastdds" / "fastdds.py"
     if not tool.exists():
@@ -111,7 +111,7 @@ def discovery_server(host: Host, tmp: Path) -> subprocess.Popen[str]:
     p = host.popen(sys.executable, str(tool), "discovery", "-i", "0", "-l", host.address, "-p", str(DISCOVERY_PORT),
                    env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + RUN_TIMEOUT_S / 4
-    while f"{host.address}:{DISCOVERY_PORT}" not in host.run("ss", "-Hnul").stdout:
+    while f"UDPv4:[{host.address}]:{DISCOVERY_PORT}" not in log.read_text():
         if p.poll() is not None or time.monotonic() > deadline:
             raise AssertionError(f"the discovery server did not start:\n{log.read_text()[-2000:]}")
         time.sleep(0.2)

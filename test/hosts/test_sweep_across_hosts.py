@@ -94,6 +94,10 @@ def test_a_sweep_across_hosts_equals_the_local_clusters_row_for_row(cluster, tmp
     assert s["complete"] and s["counts"] == {"ok": 7} and s["engine"]["scheduler"] == address
     assert rows(tmp_path / "remote") == rows(tmp_path / "local")
     assert hosts[1].veth_bytes() > 0 and hosts[2].veth_bytes() > 0
+    # the scheduler, the workers and their nannies listen on their host's address alone
+    for h in hosts:
+        listening = {ln.split()[3].rsplit(":", 1)[0] for ln in h.run("ss", "-Hntl").stdout.splitlines()}
+        assert listening == {h.address}, (h.name, listening)
 
 
 @pytest.mark.parametrize("cut", ["link_down", "killed"])

@@ -1,0 +1,161 @@
+"""One machine's nodes on two hosts (network namespaces joined by a link), as a user starts
+them: ``feed-axis-sim launch`` on each host with the same command line and its own
+``--nodes``; the plant and the controller on host a, the generator, the monitor and the
+recorder on host b. DDS over UDP on the link only (conftest.dds_env)."""
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from conftest import CONFIG, RUN_TIMEOUT_S, cli, dds_env, discovery_server, finish
+from hostnet import Host
+
+pytestmark = [pytest.mark.slow, pytest.mark.ros]
+
+SERVO = str(CONFIG / "servo_axis.yaml")
+ON_A = "plant_integrator,axis_controller"
+ON_B = "setpoint_generator,tcp_deviation_monitor,recorder"
+#: [bytes] a lockstep run's samples over the link (measured: 1.2 MB for 0.5 s): far above
+#: what discovery alone exchanges, so the samples crossed the link and not shared memory
+LINK_FLOOR = 100_000
+
+
+def start_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path, *args: str,
+                name: str = "split", timeout: float = RUN_TIMEOUT_S - 30) -> list[tuple[subprocess.Popen[str], Path]]:
+    """``feed-axis-sim launch SERVO ARGS --record ... --nodes ...`` on host a and on host b
+    at once: the same command line but for ``--nodes``; the processes and their stderr logs."""
+    common = ["launch", SERVO, *args, "--record", str(tmp / "bags"), "--name", name, "--json",
+              "--timeout", str(timeout)]
+    procs = []
+    for host, nodes, env in ((a, ON_A, env_a), (b, ON_B, env_b)):
+        log = tmp / f"{name}_{host.name}.log"
+        procs.append((host.popen(*cli(*common, "--nodes", nodes), env=env, stdout=subprocess.PIPE,
+                                 stderr=open(log, "w"), text=True, cwd=tmp), log))
+    return procs
+
+
+def launch_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path,
+                 *args: str) -> tuple[dict, dict]:
+    """:func:`start_split` to the end of both launches (exit 0); both summaries."""
+    (pa, la), (pb, lb) = start_split(a, b, env_a, env_b, tmp, *args)
+    return json.loads(finish(pa, la)), json.loads(finish(pb, lb))
+
+
+def compare(a: str, b: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(cli("compare", a, b, "--tolerance", "1e-9"), capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def batch_bag(tmp_path_factory) -> str:
+    """The batch run of the lockstep tests' configuration."""
+    d = tmp_path_factory.mktemp("batch")
+    out = subprocess.run(cli("simulate", SERVO, "--duration", "0.3", "--record", str(d), "--name", "batch", "--json"),
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    bag: str = json.loads(out.stdout)["bag"]
+    return bag
+
+
+def test_lockstep_across_two_hosts_with_static_peers_equals_the_batch_run(two_hosts, batch_bag, tmp_path):
+    a, b = two_hosts[0], two_hosts[1]
+    sa, sb = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
+                          "--mode", "lockstep", "--duration", "0.3")
+    assert set(sa["nodes"]) == set(ON_A.split(",")) and set(sb["nodes"]) == set(ON_B.split(","))
+    assert sa["bag"] is None and sa["sim_time_s"] == pytest.approx(0.3)    # the bag is on the recorder's host
+    cmp = compare(sb["bag"], batch_bag)
+    assert cmp.returncode == 0, cmp.stdout
+    assert a.veth_bytes() > LINK_FLOOR
+
+
+def test_lockstep_across_hosts_through_a_discovery_server_equals_the_batch_run(three_hosts, batch_bag, tmp_path):
+    a, b, c = three_hosts[0], three_hosts[1], three_hosts[2]
+    discovery_server(c, tmp_path)
+    sa, sb = launch_split(a, b, dds_env(a, server=c), dds_env(b, server=c), tmp_path,
+                          "--mode", "lockstep", "--duration", "0.3")
+    cmp = compare(sb["bag"], batch_bag)
+    assert cmp.returncode == 0, cmp.stdout
+    assert a.veth_bytes() > LINK_FLOOR and c.veth_bytes() > 0      # discovery through c, data a <-> b
+
+
+def test_without_a_peer_the_hosts_do_not_discover_each_other(two_hosts, tmp_path):
+    """The control of the tests above: LOCALHOST and no static peer on either side, the
+    split run never starts and both launches stop at their bound (exit 1)."""
+    a, b = two_hosts[0], two_hosts[1]
+    for p, log in start_split(a, b, dds_env(a), dds_env(b), tmp_path, "--mode", "lockstep", "--duration", "0.1",
+                              timeout=15):
+        p.communicate(timeout=RUN_TIMEOUT_S)
+        assert p.returncode == 1 and "did not finish within 15 s" in log.read_text(), log.read_text()[-2000:]
+
+
+def test_realtime_across_two_hosts_records_every_state(two_hosts, tmp_path):
+    """The realtime profile (250 Hz, d = 1), the loop plant <-> controller on host a: the
+    link carries the setpoints to the controller and the state to the monitor and the
+    recorder. Every state the plant published is in host b's bag; how many slots hold on
+    a loaded machine is the benchmark's figure (bench/multi_host.py), not asserted."""
+    a, b = two_hosts[0], two_hosts[1]
+    sa, sb = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
+                          "--mode", "realtime", "--duration", "2.0")
+    # the default deployment: each host's nodes composed in one process, those alone
+    assert sorted(sa["nodes"]["suite_container"]["composed"]) == sorted(ON_A.split(","))
+    assert sorted(sb["nodes"]["suite_container"]["composed"]) == sorted(ON_B.split(","))
+    published = sa["nodes"]["plant_integrator"]["published"]["state"]
+    recorded = sb["nodes"]["recorder"]["messages"]["/state"]
+    assert recorded == published > 0.5 * 2.0 * sa["control_rate_hz"], (recorded, published)
+    loop = sa["loop"]
+    assert loop["slots_hit"] + loop["slots_missed"] > 0 and a.veth_bytes() > LINK_FLOOR
+
+
+def test_two_machines_on_two_hosts_each_record_their_own_topics(two_hosts, tmp_path):
+    """Machine m1 on host a, machine m2 on host b, one domain, static peers: each launch
+    runs its machine to the end and its bag holds its own namespace's topics alone."""
+    a, b = two_hosts[0], two_hosts[1]
+    procs = []
+    for host, ns, peer in ((a, "m1", b), (b, "m2", a)):
+        log = tmp_path / f"{ns}.log"
+        procs.append((host.popen(*cli("launch", SERVO, "--mode", "lockstep", "--duration", "0.2", "--namespace", ns,
+                                      "--record", str(tmp_path / ns), "--name", ns, "--json",
+                                      "--timeout", str(RUN_TIMEOUT_S - 30)),
+                                 env=dds_env(host, peers=[peer]), stdout=subprocess.PIPE, stderr=open(log, "w"),
+                                 text=True), log))
+    summaries = [json.loads(finish(p, log)) for p, log in procs]
+    from feed_axis_sim.bag.reader import topic_types
+    for s, ns in zip(summaries, ("m1", "m2")):
+        topics = topic_types(s["bag"])
+        assert f"/{ns}/state" in topics and all(t.startswith(f"/{ns}/") for t in topics), topics
+    assert a.veth_bytes() > 0          # the hosts discovered each other over the link
+
+
+def test_the_hosts_traffic_stays_on_their_loopback_and_the_tests_links(three_hosts, tmp_path):
+    """No packet off the machine: each host has only its loopback and its veth to the
+    tests' bridge, every route of its tables is on the tests' /24 or loopback (no default
+    route: an address elsewhere is unreachable), and a DDS participant's sockets are bound
+    to nothing else. The switch namespace has no interface but the bridge and its ports."""
+    import ipaddress
+    subnet = ipaddress.ip_network(f"{three_hosts.subnet}.0/24")
+    loop = ipaddress.ip_network("127.0.0.0/8")
+    a, b = three_hosts[0], three_hosts[1]
+    node = a.popen(*cli("launch", SERVO, "--mode", "lockstep", "--duration", "30", "--nodes", ON_A),
+                   env=dds_env(a, peers=[b]), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for h in three_hosts:
+        assert {x["ifname"] for x in h.links()} == {"lo", h.veth}
+        for r in h.routes():
+            dst = r["dst"]
+            assert dst != "default" and ":" not in dst, r
+            net = ipaddress.ip_network(dst, strict=False)
+            assert net.subnet_of(subnet) or net.subnet_of(loop), r
+        assert h.run("ip", "route", "get", "192.0.2.1").returncode != 0      # unreachable
+    sw = json.loads(subprocess.run(["ip", "-n", three_hosts.switch, "-j", "link", "show"], capture_output=True,
+                                   text=True, check=True).stdout)
+    assert {x["ifname"] for x in sw} == {"lo", "br0", "port0", "port1", "port2"}
+    # the participant's sockets (once it is up): bound to the host's own addresses or any
+    import time
+    deadline = time.monotonic() + RUN_TIMEOUT_S / 2
+    bound: set[str] = set()
+    while not bound and time.monotonic() < deadline and node.poll() is None:
+        ss = a.run("ss", "-Hnuap").stdout.splitlines()
+        bound = {ln.split()[3].rsplit(":", 1)[0] for ln in ss if "python" in ln}
+        time.sleep(0.5)
+    assert bound and bound <= {"0.0.0.0", "127.0.0.1", a.address, "*"}, bound
