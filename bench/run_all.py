@@ -196,6 +196,11 @@ def bench_sweep(smoke: bool) -> None:
     run_script("bench/sweep_throughput.py", *(["--smoke"] if smoke else []))
 
 
+def bench_multi_host(smoke: bool) -> None:
+    """The realtime loop split over two network namespaces against one (bench/multi_host.py)."""
+    run_script("bench/multi_host.py", *(["--smoke"] if smoke else []))
+
+
 def bench_soak(smoke: bool) -> None:
     """30 minutes of realtime (bench/soak.py; --smoke: 1 minute). Opt-in: --only soak."""
     run_script("bench/soak.py", *(["--smoke"] if smoke else []), timeout=3600)
@@ -204,7 +209,7 @@ def bench_soak(smoke: bool) -> None:
 BENCHES = {"plants": bench_plants, "studies": bench_studies, "tick_work": bench_tick_work, "lockstep": bench_lockstep,
            "realtime": bench_realtime, "recording": bench_recording, "bag_flush": bench_bag_flush,
            "analysis": bench_analysis,
-           "sweep": bench_sweep}
+           "sweep": bench_sweep, "multi_host": bench_multi_host}
 #: not in the default set (which stays under 10 minutes): only with --only
 OPT_IN = {"soak": bench_soak}
 
