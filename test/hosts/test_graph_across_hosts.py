@@ -13,7 +13,8 @@ import pytest
 from conftest import CONFIG, RUN_TIMEOUT_S, cli, dds_env, discovery_server, finish
 from hostnet import Host
 
-pytestmark = [pytest.mark.slow, pytest.mark.ros]
+#: each wait inside is bounded (RUN_TIMEOUT_S); a test holds a few of them in a row
+pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.timeout(900)]
 
 SERVO = str(CONFIG / "servo_axis.yaml")
 ON_A = "plant_integrator,axis_controller"

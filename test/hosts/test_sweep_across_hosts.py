@@ -14,7 +14,8 @@ import pytest
 from conftest import CONFIG, RUN_TIMEOUT_S, cli
 from hostnet import Host, Hosts
 
-pytestmark = pytest.mark.slow
+#: each wait inside is bounded (RUN_TIMEOUT_S); a test holds a few of them in a row
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
 
 SERVO = str(CONFIG / "servo_axis.yaml")
 PORT = 8786
