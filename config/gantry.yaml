@@ -32,6 +32,11 @@
       joint_names: ['x', 'y', 'z']   # one joint per axis (quoted: ROS reads a bare y as a boolean)
       frame_id: machine
       realtime_priority: 0      # realtime: SCHED_FIFO priority of plant, controller, generator (0: normal; 50 holds 1 kHz far better but takes the cores from the rest: docs/performance.md)
+      tcp_magnification: 1000.0 # [-] the tcp_actual frame shows the TCP deviation 1000x (docs/ros_cell.md)
+      # the robot description's joint limits (urdf/gantry.urdf.xacro; the paper gives no travels):
+      travel_min: [-0.8, -0.9, 0.0]   # [m] x, y, z: X on its 1.6 m screw (Fig. 9 at x = 800 mm), Y on its 2.2 m screws (Fig. 8c at y = +-900 mm), Z 0-550 mm (Table 2)
+      travel_max: [0.8, 0.9, 0.55]    # [m]
+      v_max: [1.667, 1.667, 0.833]    # [m/s] the B23MACH's 5000 rpm on the 20 / 20 / 10 mm leads
     recording:
       topics: [setpoint, command, state, tcp_deviation, run_status]
       compression: none

@@ -108,6 +108,7 @@
       joint_names: [x]          # one joint per axis
       frame_id: machine         # header.frame_id of joint_states
       realtime_priority: 0      # realtime: SCHED_FIFO priority of plant, controller, generator (0: normal; 50 holds 1 kHz far better but takes the cores from the rest: docs/performance.md)
+      tcp_magnification: 1000.0 # [-] the tcp_actual frame shows the deviation 1000x (docs/ros_cell.md); joint limits: limits.*
     recording:
       topics: [setpoint, command, state, tcp_deviation, run_status]
       compression: none         # none | zstd (MCAP chunk compression)

@@ -33,6 +33,11 @@
       joint_names: [x]          # the table's axis
       frame_id: stage
       realtime_priority: 0      # realtime: SCHED_FIFO priority of plant, controller, generator (0: normal; 50 holds 1 kHz far better but takes the cores from the rest: docs/performance.md)
+      tcp_magnification: 1000.0 # [-] the tcp_actual frame shows the deviation 1000x (docs/ros_cell.md)
+      # the robot description's joint limits (urdf/stepper_stage.urdf.xacro; the paper gives no travel):
+      travel_min: [0.0]         # [m] estimate: a 25 mm micro-stage, the catalogue class of a 1 mm-lead stage with a 28 mm stepper
+      travel_max: [0.025]       # [m]
+      v_max: [0.005]            # [m/s] estimate: 1000 full steps/s (300 rpm), where a 28 mm hybrid stepper's pull-out torque falls off
     recording:
       topics: [setpoint, command, state, tcp_deviation, run_status]
       compression: none

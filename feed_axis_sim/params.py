@@ -433,6 +433,16 @@ class RosParams:
     realtime_priority: int = spec(0, min=0, max=99,
                                   doc="realtime mode: SCHED_FIFO priority of the plant, controller and "
                                       "generator processes, as ros2_control's thread_priority (0: normal)")
+    # the robot description (feed_axis_sim/description, urdf/): what the file holds nowhere else
+    tcp_magnification: float = spec(1000.0, positive=True,
+                                    doc="tcp_actual frame = tcp_nominal + magnification x (actual - nominal TCP), "
+                                        "so that a deviation of micrometres shows in RViz and Foxglove")
+    travel_min: tuple[float, ...] = spec((), unit="m", doc="per joint: the description's lower travel limit "
+                                         "(a machine with a limits section takes limits.travel_min)")
+    travel_max: tuple[float, ...] = spec((), unit="m", doc="per joint: the description's upper travel limit "
+                                         "(a machine with a limits section takes limits.travel_max)")
+    v_max: tuple[float, ...] = spec((), unit="m/s", doc="per joint: the description's velocity limit "
+                                    "(a machine with a limits section takes limits.v_max)")
 
 
 MACHINES = ("servo_axis", "stepper_stage", "gantry")

@@ -182,10 +182,16 @@ def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple
     """
     state = state if state is not None else ReadState()
     types = BagTypes(state.schemas)
-    for topic, msgtype, _, data in iter_mcap_raw(path, state):
+    for topic, msgtype, t, data in iter_mcap_raw(path, state):
         little_endian(data, topic)
         msg = types.get(msgtype).deserialize_cdr(data, msgtype)
-        yield topic, stamp_of(msg), msg
+        yield topic, _stamp(msg, t), msg
+
+
+def _stamp(msg: Any, log_time: int) -> int:
+    """The header stamp [ns] of a message with a header; the log time of one without
+    (std_msgs/String, tf2_msgs/TFMessage: the scene topics of :mod:`feed_axis_sim.bag.scene`)."""
+    return stamp_of(msg) if hasattr(msg, "header") or hasattr(msg, "stamp_ns") else int(log_time)
 
 
 def _stream_layout(ts: Any, msgtype: str) -> bool:
@@ -214,7 +220,7 @@ def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = 
     """
     types = BagTypes(state.schemas)
     known: dict[tuple[str, str], tuple[Any, bool]] = {}
-    for topic, msgtype, _, data in iter_mcap_raw(path, state):
+    for topic, msgtype, t, data in iter_mcap_raw(path, state):
         entry = known.get((topic, msgtype))
         if entry is None:
             ts = types.get(msgtype)
@@ -228,7 +234,7 @@ def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = 
                 continue
         little_endian(data, topic)
         msg = ts.deserialize_cdr(data, msgtype)
-        yield topic, stamp_of(msg), int(getattr(msg, "seq", 0)), msg, str(getattr(msg, "node", ""))
+        yield topic, _stamp(msg, t), int(getattr(msg, "seq", 0)), msg, str(getattr(msg, "node", ""))
 
 
 def read_run(path: str | Path, topics: list[str] | None = None) -> RecordedRun:

@@ -31,6 +31,14 @@ def message_class(msgtype: str) -> type:
     return cls
 
 
+def _importable(msgtype: str) -> bool:
+    try:
+        message_class(msgtype)
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return True
+
+
 class BagPlayer(Node):
     def __init__(self) -> None:
         super().__init__("bag_player")
@@ -47,7 +55,16 @@ class BagPlayer(Node):
         if self.wait < 0:
             raise BagError(f"parameter 'wait' must be >= 0 s, got {self.wait}")
         types = topic_types(self.bag)
-        self.topics: list[str] = [t for t in types if not [x for x in topics if x] or t in topics]
+        named = [x for x in topics if x]
+        self.topics: list[str] = [t for t in types if not named or t in topics]
+        if not named:
+            # every topic by default, but those whose message package is not installed here
+            # (tf2_msgs of a bag's tf: :mod:`feed_axis_sim.bag.scene`), named once
+            missing = [t for t in self.topics if not _importable(types[t])]
+            if missing:
+                self.get_logger().warning("not played (message package not installed): " + ", ".join(
+                    f"{t} ({types[t]})" for t in missing))
+            self.topics = [t for t in self.topics if t not in missing]
         self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, stream_qos("lockstep"))
                      for t in self.topics}
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.with_clock else None

@@ -28,11 +28,13 @@ from sensor_msgs.msg import JointState
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.control.cascade import CascadeGains
+from feed_axis_sim.description.model import screw_ratios, slide_forces
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.nodes.scene import publish_description
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
@@ -55,6 +57,10 @@ class PlantIntegrator(SuiteNode):
         # namespaced machine, so two machines in one graph keep their own simulated time
         self.pub_clock = self.create_publisher(Clock, "clock", qos)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
+        # joint_states.effort: the force at each slide [N], the motor torque through the screw
+        self.screw_ratios = np.asarray(screw_ratios(self.cfg, self.machine))
+        # the machine's URDF on robot_description, latched (nodes/scene.py)
+        self.pub_description = publish_description(self)
         self.d_joints = self.rates.divider(self.rates.joint_states_hz)
         self.joint_names = list(self.cfg.ros.joint_names)
         self.sub_cmd = self.create_subscription(DriveCommand, "command", self.on_command, qos)
@@ -159,11 +165,13 @@ class PlantIntegrator(SuiteNode):
             self.write_status_file(done=False)
 
     def publish_joint_states(self, st: StateSample) -> None:
-        """sensor_msgs/JointState: one joint per axis; position and velocity are the drives'
-        feedback, effort the motor torque."""
+        """sensor_msgs/JointState: one joint per axis; position [m] and velocity [m/s] are the
+        drives' feedback, effort the force at the slide [N], the motor torque through the screw
+        (F = T / h, h = lead / 2π; the motor torque itself is in ``state``)."""
+        force = slide_forces(self.screw_ratios, st.motor_torque)
         js = JointState(name=self.joint_names, position=array.array("d", st.axis_position.tobytes()),
                         velocity=array.array("d", st.axis_velocity.tobytes()),
-                        effort=array.array("d", st.motor_torque.tobytes()))
+                        effort=array.array("d", force.tobytes()))
         js.header.stamp.sec, js.header.stamp.nanosec = split_ns(st.stamp_ns)
         js.header.frame_id = self.cfg.ros.frame_id
         self.pub_joints.publish(js)

@@ -22,6 +22,7 @@ import feed_axis_msgs.msg as fam
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import SuiteNode
@@ -54,14 +55,22 @@ class Recorder(SuiteNode):
                         sys.argv, self.cfg.source)
         types = topic_types(self.machine)
         self.bag: BagWriter | None = None
+        self.scene: SceneWriter | None = None
         self.expected: dict[str, int] = {}
         self.refused: dict[str, int] = {}     # per topic: payloads in an encapsulation not read
+        # the scene (robot_description, tf_static, tf) computed from the recorded states and
+        # deviations (feed_axis_sim/bag/scene.py): a 3D view plays the bag without tf2_msgs
+        frames, why = run_scene(self.cfg) if "state" in topics else (None, "")
+        if why:
+            self.get_logger().warning(why)
         try:
             check_record_dir(record_dir)
             # refuses a bag that exists already before it creates anything
-            self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
+            self.bag = BagWriter(self.path, {**{topics[t]: types[t][0] for t in topics},
+                                             **(scene_topics(ns) if frames else {})}, info,
                                  compression=self.cfg.recording.compression,
                                  flush_after=topics.get("command"))
+            self.scene = SceneWriter(frames, self.bag.write_cdr, ns) if frames else None
         except BagError as err:
             # one line and the bag code; run_node sees the node finished and ends it
             self.get_logger().error(str(err))
@@ -97,6 +106,8 @@ class Recorder(SuiteNode):
             self.refused[topic] = self.refused.get(topic, 0) + 1
             return
         self.bag.write_cdr(topic, stamp, data)
+        if self.scene is not None:
+            self.scene.record_cdr(topic, stamp, data)
 
     def check_end(self) -> None:
         bag = self.bag

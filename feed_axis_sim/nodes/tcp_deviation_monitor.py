@@ -14,6 +14,7 @@ from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
 from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.nodes.scene import TcpFramePublisher
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.monitor.deviation import MonitorParams
@@ -42,6 +43,8 @@ class TcpDeviationMonitor(SuiteNode):
         self.last = None
         self.fe_peak = FollowingErrorPeak()
         self.loop = LoopTimer(period_ns(self.rates.monitor_hz), self.loop_time_ns)     # realtime: per state handled
+        # tcp_nominal and tcp_actual on tf where tf2_msgs is importable (nodes/scene.py)
+        self.tcp_frames = TcpFramePublisher(self)
         self.follow_run_status()
         self.enable_runtime_parameters("monitor", MonitorParams, self.stage.set_params)
         self.announce_ready_when([(self.pub, "tcp_deviation")], subs)
@@ -68,6 +71,7 @@ class TcpDeviationMonitor(SuiteNode):
         dev = self.stage.update(sp, st, st.seq // self.d_mon)
         self.fe_peak.feed(sp, st)
         self.publish_stream(self.pub, "tcp_deviation", record_to_msg(dev, TcpDeviation))
+        self.tcp_frames.publish(dev)
         self.last = dev
         if dev.breach:
             self.breaches += 1

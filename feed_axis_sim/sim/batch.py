@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
 from feed_axis_sim.sim.machines import Machine, build_machine, topic_types
@@ -46,11 +47,17 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
     if record is None:
         return run_batch(machine, progress=progress, keep=keep)
     topics = bag_topics(machine)
+    recorded = {t.lstrip("/") for t in topics}
+    # the scene (robot_description, tf_static, tf) from the recorded states and deviations
+    frames, _ = run_scene(cfg) if "state" in recorded else (None, "")
     info = run_info(cfg.machine, "batch", cfg.sections, to_plain(cfg.rates), command_line, cfg.source)
-    with BagWriter(record, topics, info, compression=cfg.recording.compression) as bag:
-        recorded = {t.lstrip("/") for t in topics}
+    with BagWriter(record, {**topics, **(scene_topics() if frames else {})}, info,
+                   compression=cfg.recording.compression) as bag:
+        scene = SceneWriter(frames, bag.write_cdr) if frames else None
 
         def sink(topic: str, rec: Any) -> None:
             if topic in recorded:
                 bag.write_record("/" + topic, rec)
+                if scene is not None:
+                    scene.record(topic, rec)
         return run_batch(machine, sink=sink, progress=progress, keep=keep)

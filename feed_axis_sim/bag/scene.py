@@ -1,0 +1,225 @@
+"""A recorded run as a 3D view plays it: ``robot_description``, ``tf_static`` and ``tf`` from
+the recorded joint positions and TCP deviations (no rclpy, no tf2_msgs: TFMessage CDR through
+rosbags' typestore).
+
+What robot_state_publisher and the suite publish live, computed from what the bag records:
+
+* ``robot_description`` (std_msgs/String): the machine's URDF, rendered with the run's parameters,
+  once at the run's first state.
+* ``tf_static``: the URDF's fixed joints (the tool frame on its slide), once.
+* ``tf``: the URDF's prismatic joints at the state's ``axis_position`` (the drives' feedback,
+  which is what ``joint_states`` carries), and beside them ``tcp_nominal`` (the TCP of the
+  setpoints) and ``tcp_actual`` = nominal + ``ros.tcp_magnification`` x deviation, both children
+  of the base frame (``ros.frame_id``), at the rate of ``joint_states`` (``rates.joint_states_hz``).
+
+The topics are relative to the machine's namespace (``/tf`` for a machine in the root
+namespace, ``/NS/tf`` for a namespaced one, as multi-robot setups remap tf), so a namespaced
+bag holds only its own topics.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence, Union
+
+import numpy as np
+
+from feed_axis_sim.bag.cdr import header_stamp_seq
+from feed_axis_sim.bag.typestore import typestore
+from feed_axis_sim.description.kinematics import UrdfJoint, UrdfTree, quaternion
+from feed_axis_sim.description.model import TCP_ACTUAL, TCP_NOMINAL
+from feed_axis_sim.params import RunConfig
+from feed_axis_sim.sim.timebase import split_ns
+from feed_axis_sim.typing import FloatArray
+
+__all__ = ["SceneFrames", "SceneWriter", "scene_topics", "run_scene", "tf_message", "tcp_frames", "TF_TYPE", "STRING_TYPE", "Frame"]
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+STRING_TYPE = "std_msgs/msg/String"
+#: a point or vector [m]: a tuple of a record or an array of a decoded message
+Vector = Union[Sequence[float], FloatArray]
+
+
+def scene_topics(namespace: str = "") -> dict[str, str]:
+    """Topic name -> message type of the scene topics in a bag of a machine in ``namespace``."""
+    ns = namespace.rstrip("/")
+    return {f"{ns}/robot_description": STRING_TYPE, f"{ns}/tf_static": TF_TYPE, f"{ns}/tf": TF_TYPE}
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One transform: ``child`` in ``parent``, translation [m] and quaternion (x, y, z, w)."""
+
+    parent: str
+    child: str
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+
+
+def _frame(j: UrdfJoint, q: float) -> Frame:
+    t, R = j.transform(q)
+    return Frame(j.parent, j.child, (float(t[0]), float(t[1]), float(t[2])), quaternion(R))
+
+
+class SceneFrames:
+    """The frames of one machine's run (pure computation; :class:`SceneWriter` writes them).
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        The run's configuration (joint names, base frame, magnification, rates).
+    urdf : str
+        The machine's URDF (:func:`feed_axis_sim.description.render`).
+    """
+
+    def __init__(self, cfg: RunConfig, urdf: str) -> None:
+        self.urdf = urdf
+        self.tree = UrdfTree(urdf)
+        self.base = cfg.ros.frame_id
+        if self.tree.root != self.base:
+            raise ValueError(f"the URDF's root link is '{self.tree.root}', the run's frame_id '{self.base}'")
+        self.joint_names = tuple(cfg.ros.joint_names)
+        moving = {j.name for j in self.tree.moving}
+        if moving != set(self.joint_names):
+            raise ValueError(f"the URDF's prismatic joints {sorted(moving)} are not ros.joint_names {self.joint_names}")
+        self.magnification = cfg.ros.tcp_magnification
+        r = cfg.rates
+        # the rate of joint_states, as robot_state_publisher would publish from it
+        self.state_every = max(1, r.control_hz // r.joint_states_hz)
+        self.deviation_every = max(1, r.monitor_hz // r.joint_states_hz)
+
+    def static_frames(self) -> list[Frame]:
+        """The URDF's fixed joints."""
+        return [_frame(j, 0.0) for j in self.tree.fixed]
+
+    def joint_frames(self, positions: Vector) -> list[Frame]:
+        """The URDF's prismatic joints at the axis positions [m] (in ``ros.joint_names`` order)."""
+        q = dict(zip(self.joint_names, (float(p) for p in positions)))
+        return [_frame(j, q[j.name]) for j in self.tree.moving]
+
+    def tcp_frames(self, nominal: Vector, deviation: Vector) -> list[Frame]:
+        """``tcp_nominal`` and ``tcp_actual`` (:func:`tcp_frames`)."""
+        return tcp_frames(self.base, self.magnification, nominal, deviation)
+
+
+def tcp_frames(base: str, magnification: float, nominal: Vector, deviation: Vector) -> list[Frame]:
+    """``tcp_nominal`` at the nominal TCP [m] and ``tcp_actual`` at nominal + magnification x
+    deviation [m], both children of ``base``, unrotated."""
+    nom = np.asarray(nominal, dtype=float)
+    act = nom + magnification * np.asarray(deviation, dtype=float)
+    ident = (0.0, 0.0, 0.0, 1.0)
+    return [Frame(base, TCP_NOMINAL, (float(nom[0]), float(nom[1]), float(nom[2])), ident),
+            Frame(base, TCP_ACTUAL, (float(act[0]), float(act[1]), float(act[2])), ident)]
+
+
+def tf_message(ts: Any, stamp_ns: int, frames: Sequence[Frame]) -> Any:
+    """A rosbags tf2_msgs/msg/TFMessage of ``frames``, every header at ``stamp_ns``."""
+    T = ts.types
+    sec, nsec = split_ns(stamp_ns)
+    out = []
+    for f in frames:
+        header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec),
+                                          frame_id=f.parent)
+        tr = T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](*f.translation),
+                                              rotation=T["geometry_msgs/msg/Quaternion"](*f.rotation))
+        out.append(T["geometry_msgs/msg/TransformStamped"](header=header, child_frame_id=f.child, transform=tr))
+    return T[TF_TYPE](transforms=out)
+
+
+class SceneWriter:
+    """Writes a run's scene topics into a bag, called once per recorded state and deviation.
+
+    Parameters
+    ----------
+    frames : SceneFrames
+        The machine's frames.
+    write : callable
+        ``write(topic, stamp_ns, cdr_bytes)`` (:meth:`feed_axis_sim.bag.writer.BagWriter.write_cdr`).
+    namespace : str
+        The machine's namespace (the scene topics are relative to it).
+    """
+
+    def __init__(self, frames: SceneFrames, write: Callable[[str, int, bytes], None], namespace: str = "") -> None:
+        self.frames, self.write = frames, write
+        self.ts = typestore()
+        self.topics = scene_topics(namespace)
+        ns = namespace.rstrip("/")
+        self.description_topic, self.static_topic, self.tf_topic = (f"{ns}/robot_description", f"{ns}/tf_static",
+                                                                     f"{ns}/tf")
+        self._static_done = False
+        self._state_decoder = _FieldDecoder(self.ts, "PlantState", ("axis_position",))
+        self._deviation_decoder = _FieldDecoder(self.ts, "TcpDeviation", ("nominal", "deviation"))
+
+    def _serialize(self, msg: Any, msgtype: str) -> bytes:
+        data: bytes = bytes(self.ts.serialize_cdr(msg, msgtype))
+        return data
+
+    def _static(self, stamp_ns: int) -> None:
+        if self._static_done:
+            return
+        self._static_done = True
+        self.write(self.description_topic, stamp_ns,
+                   self._serialize(self.ts.types[STRING_TYPE](data=self.frames.urdf), STRING_TYPE))
+        self.write(self.static_topic, stamp_ns,
+                   self._serialize(tf_message(self.ts, stamp_ns, self.frames.static_frames()), TF_TYPE))
+
+    def state(self, stamp_ns: int, seq: int, axis_position: Vector) -> None:
+        """A recorded state: the joints' frames at the joint_states rate (the static ones first)."""
+        self._static(stamp_ns)
+        if seq % self.frames.state_every == 0:
+            self.write(self.tf_topic, stamp_ns, self._serialize(
+                tf_message(self.ts, stamp_ns, self.frames.joint_frames(axis_position)), TF_TYPE))
+
+    def deviation(self, stamp_ns: int, seq: int, nominal: Vector, deviation: Vector) -> None:
+        """A recorded TCP deviation: ``tcp_nominal`` and ``tcp_actual`` at the joint_states rate."""
+        if seq % self.frames.deviation_every == 0:
+            self.write(self.tf_topic, stamp_ns, self._serialize(
+                tf_message(self.ts, stamp_ns, self.frames.tcp_frames(nominal, deviation)), TF_TYPE))
+
+    def record(self, topic: str, rec: Any) -> None:
+        """A record of the batch schedule on its (relative) topic."""
+        if topic == "state":
+            self.state(rec.stamp_ns, rec.seq, rec.axis_position)
+        elif topic == "tcp_deviation":
+            self.deviation(rec.stamp_ns, rec.seq, rec.nominal, rec.deviation)
+
+    def record_cdr(self, topic: str, stamp_ns: int, data: bytes) -> None:
+        """A message as the recorder received it (CDR) on its topic; only the due ones are decoded."""
+        base = topic.rstrip("/").rsplit("/", 1)[-1]
+        if base not in ("state", "tcp_deviation"):
+            return
+        head = header_stamp_seq(data, topic)
+        if head is None:
+            return
+        seq = head[1]
+        if base == "state":
+            if seq % self.frames.state_every == 0 or not self._static_done:
+                (pos,) = self._state_decoder(data)
+                self.state(stamp_ns, seq, pos)
+        elif seq % self.frames.deviation_every == 0:
+            nom, dev = self._deviation_decoder(data)
+            self.deviation(stamp_ns, seq, nom, dev)
+
+
+class _FieldDecoder:
+    """Fields of a suite message from its CDR (the project's typestore)."""
+
+    def __init__(self, ts: Any, name: str, fields: tuple[str, ...]) -> None:
+        from feed_axis_sim.bag.typestore import MSG_PACKAGE
+        self.ts, self.msgtype, self.fields = ts, f"{MSG_PACKAGE}/msg/{name}", fields
+
+    def __call__(self, data: bytes) -> list[FloatArray]:
+        msg = self.ts.deserialize_cdr(data, self.msgtype)
+        return [np.asarray(getattr(msg, f), dtype=float) for f in self.fields]
+
+
+def run_scene(cfg: RunConfig) -> tuple[SceneFrames | None, str]:
+    """The frames of the run of ``cfg``, or None and why the bag will have no scene (xacro not
+    installed, a description the file cannot give)."""
+    from feed_axis_sim.description.model import render
+    from feed_axis_sim.params import ParameterError
+    try:
+        return SceneFrames(cfg, render(cfg)), ""
+    except ImportError as err:
+        return None, f"no robot_description or tf in the bag: {err.name or 'xacro'} is not installed"
+    except (ParameterError, ValueError) as err:
+        return None, f"no robot_description or tf in the bag: {err}"
