@@ -66,11 +66,14 @@ def _duration(text: str) -> float:
         raise ValueError(f"launch argument duration:={text!r} is not a number of seconds") from None
 
 
-def suite_processes(context: Any) -> list[Any]:
-    """OpaqueFunction: the node processes the evaluated launch arguments ask for."""
+def suite_processes(context: Any, namespace: str | None = None) -> list[Any]:
+    """OpaqueFunction: the node processes the evaluated launch arguments ask for (``namespace``:
+    instead of the argument's, as the ros2_control bring-up puts the suite under its own)."""
     from launch_ros.actions import Node
     from launch_ros.parameter_descriptions import ParameterValue
-    arg = context.launch_configurations
+    arg = dict(context.launch_configurations)
+    if namespace is not None:
+        arg["namespace"] = namespace
     record = arg["record"] == "true"
     # the nodes start in step by themselves: no launcher-only parameters; `record` tells the
     # plant to wait for the recorder (and the container to compose one)
@@ -139,4 +142,14 @@ def suite_launch_description(config_file: str) -> Any:
          for name, default, description, choices in _arguments(config_file)]
         + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)),
            OpaqueFunction(function=gain_warning),
-           OpaqueFunction(function=suite_processes)])
+           OpaqueFunction(function=suite_processes)]
+        + _robot_state_publisher())
+
+
+def _robot_state_publisher() -> list[Any]:
+    """robot_state_publisher:=auto|true|false and the node it asks for (feed_axis_sim/bringup.py)."""
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+    from feed_axis_sim.bringup import RSP_ARGUMENT, robot_state_publisher_nodes
+    name, default, description, choices = RSP_ARGUMENT
+    return [DeclareLaunchArgument(name, default_value=default, description=description, choices=choices),
+            OpaqueFunction(function=robot_state_publisher_nodes)]

@@ -19,10 +19,11 @@ from feed_axis_sim.graph import CONTAINER, NODES
 from feed_axis_sim.launch_description import NodeFailed, on_node_exit
 
 ROOT = Path(__file__).resolve().parents[1]
-LAUNCH_FILES = sorted((ROOT / "launch").glob("*.launch.py"))
+LAUNCH_FILES = sorted(p for p in (ROOT / "launch").glob("*.launch.py") if not p.name.endswith("_bringup.launch.py"))
+BRINGUP_FILES = sorted((ROOT / "launch").glob("*_bringup.launch.py"))
 BOOL = ["true", "false"]
 ARGUMENTS = {"params_file", "clock_mode", "duration", "namespace", "use_sim_time", "record", "record_dir",
-             "run_name", "container", "realtime_profile"}
+             "run_name", "container", "realtime_profile", "robot_state_publisher"}
 
 
 # --- stand-ins: the attributes and methods of the real classes that the tests use ---
@@ -156,7 +157,8 @@ def _run(api: str, path: Path, **arguments: str) -> tuple[Any, list[dict], list[
     processes it starts, the messages it logs)."""
     ld = _load(path)
     context = _context(api)
-    context.launch_configurations.update(arguments)
+    # the suite's own graph unless a test asks for robot_state_publisher (installed or not here)
+    context.launch_configurations.update({"robot_state_publisher": "false", **arguments})
     nodes, logs = [], []
     for e in ld.entities:
         if _kind(e) == "DeclareLaunchArgument":
@@ -176,16 +178,16 @@ def _node(node, context) -> dict:
     if isinstance(node, _Entity):
         k = node.kwargs
         params = [{n: v.value_type(v.value) if isinstance(v, _ParameterValue) else v for n, v in p.items()}
-                  if isinstance(p, dict) else p for p in k["parameters"]]
+                  if isinstance(p, dict) else p for p in k.get("parameters", [])]
         return {"package": k["package"], "executable": k["executable"], "name": k.get("name"),
-                "namespace": k.get("namespace"), "parameters": params}
+                "namespace": k.get("namespace"), "parameters": params, "arguments": k.get("arguments", [])}
     from launch_ros.utilities import evaluate_parameters, normalize_parameters
     k = node.kwargs
     params = [p if isinstance(p, dict) else str(p)
-              for p in evaluate_parameters(context, normalize_parameters(k["parameters"]))]
+              for p in evaluate_parameters(context, normalize_parameters(k.get("parameters", [])))]
     return {"package": k["package"], "executable": k["executable"], "name": k.get("name"),
             "namespace": k.get("namespace"),
-            "parameters": params}
+            "parameters": params, "arguments": k.get("arguments", [])}
 
 
 def _text(msg, context) -> str:
@@ -329,3 +331,129 @@ def test_exits_during_the_shutdown_are_no_new_failure():
     context = _Context()
     context.is_shutdown = True        # the nodes stopped by the launch's own shutdown
     assert on_node_exit(_Exited(-2), context) is None
+
+
+# --- robot_state_publisher beside the suite, the ros2_control bring-up (feed_axis_sim/bringup.py) ---
+
+def _rsp(nodes: list[dict]) -> list[dict]:
+    return [n for n in nodes if n["package"] == "robot_state_publisher"]
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_robot_state_publisher_true_starts_it_with_the_machines_urdf_in_the_suites_namespace(path, api):
+    pytest.importorskip("xacro")
+    from feed_axis_sim.description import render
+    from feed_axis_sim.params import load_run_config
+    args = {e.name: e for e in _load(path).entities if _kind(e) == "DeclareLaunchArgument"}
+    assert args["robot_state_publisher"].choices == ["auto", *BOOL]
+    context, nodes, _ = _run(api, path, robot_state_publisher="true", namespace="m1")
+    (rsp,) = _rsp(nodes)
+    assert (rsp["executable"], rsp["namespace"]) == ("robot_state_publisher", "m1")
+    (params,) = rsp["parameters"]
+    cfg = load_run_config(context.launch_configurations["params_file"])
+    assert params["robot_description"] == render(cfg) and params["use_sim_time"] is False
+    # the suite's nodes as without it
+    assert [n["executable"] for n in nodes if n is not rsp] == list(NODES) + ["recorder"]
+
+
+def test_robot_state_publisher_auto_starts_it_only_where_it_is_installed(api):
+    from feed_axis_sim.bringup import rsp_installed
+    _, nodes, logs = _run(api, LAUNCH_FILES[0], robot_state_publisher="auto")
+    if rsp_installed():
+        assert len(_rsp(nodes)) == 1
+    else:
+        assert _rsp(nodes) == [] and logs == ["robot_state_publisher is not installed: not started "
+                                              "(the suite publishes robot_description itself)"]
+    assert _rsp(_run(api, LAUNCH_FILES[0], robot_state_publisher="false")[1]) == []
+
+
+def test_there_is_a_bringup_and_a_controllers_file_per_machine():
+    from feed_axis_sim.sim.machines import MACHINE_CLASSES
+    assert {p.name.removesuffix("_bringup.launch.py") for p in BRINGUP_FILES} == set(MACHINE_CLASSES)
+    assert all((ROOT / "config/ros2_control" / f"{m}_controllers.yaml").is_file() for m in MACHINE_CLASSES)
+
+
+def _ros2_control(urdf: str) -> tuple[dict[str, str], dict[str, tuple[list[str], list[str]]]]:
+    """The TopicBasedSystem block: its hardware parameters and, per joint, (command, state) interfaces."""
+    import xml.etree.ElementTree as ET
+    (block,) = ET.fromstring(urdf).findall("ros2_control")
+    hw = block.find("hardware")
+    params = {p.attrib["name"]: p.text for p in hw.findall("param")}
+    params["plugin"] = hw.find("plugin").text
+    joints = {j.attrib["name"]: ([c.attrib["name"] for c in j.findall("command_interface")],
+                                 [c.attrib["name"] for c in j.findall("state_interface")])
+              for j in block.findall("joint")}
+    return params, joints
+
+
+@pytest.mark.parametrize("path", BRINGUP_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("namespace", ["", "cell1"])
+def test_the_bringup_aligns_the_topics_of_the_suite_and_topic_based_ros2_control(path, namespace, api):
+    pytest.importorskip("xacro")
+    from feed_axis_sim.bringup import CONTROLLERS
+    from feed_axis_sim.params import load_parameter_file
+    machine = path.name.removesuffix("_bringup.launch.py")
+    controllers = str(ROOT / "config/ros2_control" / f"{machine}_controllers.yaml")
+    ld = _load(path)
+    args = {e.name: e for e in ld.entities if _kind(e) == "DeclareLaunchArgument"}
+    assert set(args) == ARGUMENTS | {"hardware_namespace", "controllers_file"}
+    assert all(a.description for a in args.values())
+    context, nodes, _ = _run(api, path, namespace=namespace, controllers_file=controllers, robot_state_publisher="true")
+    arg = context.launch_configurations
+    assert (arg["clock_mode"], arg["record"], arg["hardware_namespace"]) == ("realtime", "false", "hardware")
+    hw = "/".join(p for p in (namespace, "hardware") if p)
+    # the suite: composed in realtime, in <namespace>/hardware
+    suite = [n for n in nodes if n["package"] == "feed_axis_sim"]
+    assert [(n["executable"], n["namespace"]) for n in suite] == [(CONTAINER, hw)]
+    (rsp,) = _rsp(nodes)
+    (cm,) = [n for n in nodes if n["executable"] == "ros2_control_node"]
+    (spawner,) = [n for n in nodes if n["executable"] == "spawner"]
+    assert rsp["namespace"] == cm["namespace"] == spawner["namespace"] == namespace
+    urdf = rsp["parameters"][0]["robot_description"]
+    params, joints = _ros2_control(urdf)
+    assert params["plugin"] == "topic_based_ros2_control/TopicBasedSystem"
+    # TopicBasedSystem commands the suite's command_topic and reads the suite's joint_states,
+    # both absolute; the controllers' /<namespace>/joint_states is another topic
+    from feed_axis_sim.nodes.cell import CELL_PARAMETERS
+    assert params["joint_commands_topic"] == f"/{hw}/{CELL_PARAMETERS['command_topic']}"
+    assert params["joint_states_topic"] == f"/{hw}/joint_states"
+    assert params["joint_states_topic"] != "/" + "/".join(p for p in (namespace, "joint_states") if p)
+    file = load_parameter_file(ROOT / "config" / f"{machine}.yaml")
+    assert list(joints) == list(file["ros"]["joint_names"])
+    assert cm["parameters"][0] == controllers
+    cm_name = "/" + "/".join(p for p in (namespace, "controller_manager") if p)
+    spawned = _arguments_of(nodes, "spawner")
+    assert spawned == [*CONTROLLERS[machine], "--controller-manager", cm_name, "--param-file", controllers]
+
+
+def _arguments_of(nodes: list[dict], executable: str) -> list[str]:
+    (n,) = [n for n in nodes if n["executable"] == executable]
+    return [str(a) for a in n["arguments"]]
+
+
+@pytest.mark.parametrize("path", BRINGUP_FILES, ids=lambda p: p.name)
+def test_the_controllers_file_matches_the_descriptions_joints_and_interfaces(path):
+    pytest.importorskip("xacro")
+    import yaml
+    from feed_axis_sim.bringup import CONTROLLERS
+    from feed_axis_sim.description import render
+    from feed_axis_sim.params import load_run_config, realtime_profile
+    machine = path.name.removesuffix("_bringup.launch.py")
+    data = yaml.safe_load((ROOT / "config/ros2_control" / f"{machine}_controllers.yaml").read_text())
+    nodes = {k.rsplit("/", 1)[-1]: v["ros__parameters"] for k, v in data.items()}
+    assert all(k.startswith("/**/") for k in data)          # valid in any namespace
+    cfg_file = ROOT / "config" / f"{machine}.yaml"
+    cfg = load_run_config(cfg_file, [realtime_profile(cfg_file)])
+    # the controller manager reads the joint_states of the realtime profile at their rate
+    assert nodes["controller_manager"]["update_rate"] == cfg.rates.joint_states_hz
+    assert set(nodes) == {"controller_manager", *CONTROLLERS[machine]}
+    assert nodes["joint_state_broadcaster"]["type"] == "joint_state_broadcaster/JointStateBroadcaster"
+    _, joints = _ros2_control(render(cfg, ros2_control=True))
+    if "joint_trajectory_controller" in nodes:
+        jtc = nodes["joint_trajectory_controller"]
+        assert jtc["type"] == "joint_trajectory_controller/JointTrajectoryController"
+        assert jtc["joints"] == list(joints) == list(cfg.ros.joint_names)
+        assert all(set(jtc["command_interfaces"]) <= set(joints[j][0]) for j in joints)
+        assert all(set(jtc["state_interfaces"]) <= set(joints[j][1]) for j in joints)
+    else:     # the stepper: no position commands (its input is a pulse train)
+        assert all(c == [] for c, _ in joints.values())
