@@ -220,3 +220,54 @@ def test_joint_states_effort_is_the_force_at_the_slide():
     # 1 N m on the 20 mm-lead X screw pushes the ram with 2π / 0.02 = 314.16 N
     f = slide_forces(screw_ratios(cfg), np.array([1.0, 1.0, 1.0]))
     assert f == pytest.approx([2 * math.pi / 0.02, 2 * math.pi / 0.02, 2 * math.pi / 0.01])
+
+
+@pytest.mark.parametrize("machine", MACHINES)
+def test_the_shipped_views_are_generated_from_the_parameter_file(machine, tmp_path):
+    import json
+    import shutil
+    from feed_axis_sim.description.views import write_views
+    (tmp_path / "config").mkdir()
+    for m in MACHINES:
+        shutil.copy(ROOT / "config" / f"{m}.yaml", tmp_path / "config")
+    write_views(tmp_path)
+    for sub, suffix in (("foxglove", "json"), ("rviz", "rviz")):
+        shipped = (ROOT / sub / f"{machine}.{suffix}").read_text()
+        assert shipped == (tmp_path / sub / f"{machine}.{suffix}").read_text(), \
+            "regenerate: python -m feed_axis_sim.description.views"
+    layout = json.loads((ROOT / "foxglove" / f"{machine}.json").read_text())
+    assert {k.split("!")[0] for k in layout["configById"]} == {"3D", "Plot"}
+
+
+def _field_exists(path: str, types: dict[str, str]) -> bool:
+    """``/topic.field[i]`` names a float array field of the topic's type with an index < its length."""
+    from feed_axis_sim.bag.typestore import typestore
+    topic, rest = path.split(".", 1)
+    field = rest.split("[")[0]
+    names = [f[0] for f in typestore().fielddefs[types[topic]][1]]
+    return field in names
+
+
+def test_the_gantry_layout_plots_fields_a_recorded_bag_has(gantry_bag):
+    import json
+    from feed_axis_sim.bag.reader import iter_messages, topic_types
+    path, _ = gantry_bag
+    types = topic_types(path)
+    layout = json.loads((ROOT / "foxglove" / "gantry.json").read_text())
+    three_d = layout["configById"]["3D!machine"]
+    assert three_d["layers"]["urdf"]["topic"] in types and three_d["followTf"] == "machine"
+    plots = [p["value"] for k, c in layout["configById"].items() if k.startswith("Plot") for p in c["paths"]]
+    assert len(plots) == 9 and all(_field_exists(p, types) for p in plots)
+    last = {}
+    for topic, _, msg in iter_messages(path, ["/command", "/tcp_deviation", "/state"]):
+        last[topic] = msg
+    for p in plots:         # every index is within its array
+        topic, rest = p.split(".", 1)
+        field, idx = rest[:-1].split("[")
+        assert int(idx) < len(getattr(last[topic], field))
+    rviz = __import__("yaml").safe_load((ROOT / "rviz" / "gantry.rviz").read_text())
+    vm = rviz["Visualization Manager"]
+    assert vm["Global Options"]["Fixed Frame"] == "machine"
+    (model,) = [d for d in vm["Displays"] if d["Class"] == "rviz_default_plugins/RobotModel"]
+    assert model["Description Topic"]["Value"] == "/robot_description"
+    assert model["Description Topic"]["Durability Policy"] == "Transient Local"
