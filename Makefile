@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST PATH=$(CURDIR)/$(VENV)/bin:$$PATH
 
-.PHONY: setup demo test test-all bench bench-smoke clean
+.PHONY: setup demo test test-all bench bench-smoke figures clean
 
 setup:
 	@bash scripts/setup.sh
@@ -25,6 +25,10 @@ bench: setup
 
 bench-smoke: setup
 	@$(ENV) $(PY) bench/run_all.py --smoke
+
+# the documentation's figures (docs/figures/*.png, < 200 kB each; about 2 min): feed_axis_sim/analysis/figures.py
+figures: setup
+	@$(ENV) OPENBLAS_NUM_THREADS=1 $(PY) -m feed_axis_sim.analysis.figures docs/figures
 
 clean:
 	rm -rf build $(VENV) log

@@ -16,7 +16,7 @@ import numpy as np
 
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["UrdfJoint", "UrdfTree", "rpy_matrix", "quaternion"]
+__all__ = ["UrdfJoint", "UrdfTree", "Visual", "link_visuals", "rpy_matrix", "quaternion"]
 
 
 def rpy_matrix(rpy: FloatArray) -> FloatArray:
@@ -113,3 +113,33 @@ class UrdfTree:
                 raise ValueError(f"joints {[j.name for j in rest]} hang from links that are not in the tree")
             pending = rest
         return poses
+
+
+@dataclass(frozen=True)
+class Visual:
+    """A link's visual as a box: its pose in the link (4, 4) and its size (3,) [m] (a cylinder
+    as its bounding box)."""
+
+    origin: FloatArray
+    size: FloatArray
+
+
+def link_visuals(urdf: str) -> dict[str, list[Visual]]:
+    """Link name -> its visuals (boxes and cylinders) of a URDF text."""
+    out: dict[str, list[Visual]] = {}
+    for link in ET.fromstring(urdf).findall("link"):
+        items = []
+        for v in link.findall("visual"):
+            origin = v.find("origin")
+            T = np.eye(4)
+            if origin is not None:
+                T[:3, :3] = rpy_matrix(_vec(origin.attrib.get("rpy")))
+                T[:3, 3] = _vec(origin.attrib.get("xyz"))
+            box, cyl = v.find("geometry/box"), v.find("geometry/cylinder")
+            if box is not None:
+                items.append(Visual(T, _vec(box.attrib["size"])))
+            elif cyl is not None:
+                r, length = float(cyl.attrib["radius"]), float(cyl.attrib["length"])
+                items.append(Visual(T, np.array([2 * r, 2 * r, length])))
+        out[link.attrib["name"]] = items
+    return out

@@ -271,3 +271,19 @@ def test_the_gantry_layout_plots_fields_a_recorded_bag_has(gantry_bag):
     (model,) = [d for d in vm["Displays"] if d["Class"] == "rviz_default_plugins/RobotModel"]
     assert model["Description Topic"]["Value"] == "/robot_description"
     assert model["Description Topic"]["Durability Policy"] == "Transient Local"
+
+
+def test_the_gantry_is_drawn_from_the_bags_tf_and_description_in_a_small_png(gantry_bag, tmp_path):
+    from feed_axis_sim.analysis.figures import MAX_BYTES, gantry_scene_figure
+    path, cfg = gantry_bag
+    p = gantry_scene_figure(path, tmp_path / "scene.png", cfg.ros.tcp_magnification)
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < p.stat().st_size < MAX_BYTES
+
+
+def test_the_docs_figures_are_small_and_each_is_shown_in_the_docs():
+    figures = sorted((ROOT / "docs" / "figures").glob("*.png"))
+    assert figures, "make figures"
+    text = "".join(p.read_text() for p in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
+    for f in figures:
+        assert f.stat().st_size < 200_000, f
+        assert f"figures/{f.name}" in text, f"{f.name} is not embedded in README.md or docs/"
