@@ -1,11 +1,11 @@
-"""The core (models, control, monitor, sim with sim.runtime, analysis, bag, and the node graph)
+"""The core (models, control, monitor, sim with sim.runtime, analysis, bag, description, and the node graph)
 imports no rclpy: it runs and is tested without ROS; the nodes are the only ROS edge."""
 from __future__ import annotations
 
 import subprocess
 import sys
 
-CORE = ("models", "control", "monitor", "sim", "sim.runtime", "analysis", "bag")
+CORE = ("models", "control", "monitor", "sim", "sim.runtime", "analysis", "bag", "description")
 
 _PROBE = f"""
 import importlib, pkgutil, sys

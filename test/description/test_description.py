@@ -85,8 +85,12 @@ def test_the_gantry_has_the_papers_bodies_with_table_1s_masses_and_inertias():
 
 
 def _fk(urdf, frame: str, positions: dict[str, float]) -> np.ndarray:
-    urdf.update_cfg(positions)
-    return urdf.get_transform(frame_to=frame, frame_from=urdf.base_link)
+    """yourdfpy's forward kinematics of ``frame`` at ``positions``, on a fresh model: its scene
+    graph (trimesh) keeps a cached transform through an update smaller than its merge tolerance
+    (1e-8), which the stepper's nanometre steps between two frames are."""
+    fresh = yourdfpy.URDF(robot=urdf.robot, load_meshes=False)
+    fresh.update_cfg(positions)
+    return fresh.get_transform(frame_to=frame, frame_from=fresh.base_link)
 
 
 @pytest.mark.parametrize("machine", MACHINES)
@@ -109,14 +113,29 @@ def test_the_tool_frame_is_the_machines_nominal_tcp_at_the_joint_positions(machi
         assert tool == pytest.approx(nominal, abs=1e-12)
 
 
-@pytest.fixture(scope="module")
-def gantry_bag(tmp_path_factory):
-    """A batch run of the gantry recorded (1.2 s: the X-Z move has begun at 0.5 s)."""
+#: [s] recorded runs: the gantry's X-Z move has begun at 0.5 s, the servo axis has left mid-stroke
+RUN_S = {"servo_axis": 0.6, "stepper_stage": 0.0, "gantry": 1.2}
+
+
+def _record(machine: str, path: Path):
     from feed_axis_sim.sim.batch import simulate
-    cfg = load_run_config(ROOT / "config" / "gantry.yaml").with_overrides(duration=1.2)
-    path = tmp_path_factory.mktemp("scene") / "gantry"
+    cfg = load_run_config(ROOT / "config" / f"{machine}.yaml").with_overrides(duration=RUN_S[machine])
     simulate(cfg, record=path, keep=False)
     return path, cfg
+
+
+@pytest.fixture(scope="module")
+def gantry_bag(tmp_path_factory):
+    """A batch run of the gantry recorded (1.2 s)."""
+    return _record("gantry", tmp_path_factory.mktemp("scene") / "gantry")
+
+
+@pytest.fixture(scope="module", params=MACHINES)
+def machine_bag(request, tmp_path_factory):
+    """A recorded batch run of each machine."""
+    if request.param == "gantry":
+        return request.getfixturevalue("gantry_bag")
+    return _record(request.param, tmp_path_factory.mktemp("scene") / request.param)
 
 
 def _compose(chain: list[np.ndarray]) -> np.ndarray:
@@ -136,9 +155,14 @@ def _matrix(tr) -> np.ndarray:
     return T
 
 
-def test_the_recorded_tf_is_the_urdfs_forward_kinematics_at_the_recorded_joint_positions(gantry_bag):
+def _links(cfg) -> list[str]:
+    """The moving links from the base frame down, as the description chains them."""
+    return {"servo_axis": ["slide"], "stepper_stage": ["table"], "gantry": ["beam", "ram", "headstock"]}[cfg.machine]
+
+
+def test_the_recorded_tf_is_the_urdfs_forward_kinematics_at_the_recorded_joint_positions(machine_bag):
     from rosbags.highlevel import AnyReader
-    path, cfg = gantry_bag
+    path, cfg = machine_bag
     states, tfs, static, description = {}, [], {}, []
     with AnyReader([path]) as reader:      # rosbags' own typestore: TFMessage as any reader decodes it
         for conn, t, raw in reader.messages():
@@ -154,32 +178,36 @@ def test_the_recorded_tf_is_the_urdfs_forward_kinematics_at_the_recorded_joint_p
             elif msg.transforms[0].child_frame_id != "tcp_nominal":
                 tfs.append((t, {x.child_frame_id: x for x in msg.transforms}))
     assert len(description) == 1 and set(static) == {"tool"}
-    # at the joint_states rate: 100 Hz over 1.2 s
-    assert len(tfs) == 120
+    # at the joint_states rate over the run
+    r = cfg.rates
+    assert len(tfs) == -(-len(states) // (r.control_hz // r.joint_states_hz)) and len(tfs) > 10
     urdf = _load(description[0])
+    links = _links(cfg)
+    parents = [cfg.ros.frame_id, *links[:-1]]
+    g0 = states[min(states)]
     moved = 0.0
     for t, frames in tfs:
         g = states[t]
-        moved = max(moved, abs(g[0] - 0.4))
-        chain = [_matrix(frames[c].transform) for c in ("beam", "ram", "headstock")]
-        chain.append(_matrix(static["tool"].transform))
-        assert [frames[c].header.frame_id for c in ("beam", "ram", "headstock")] == ["machine", "beam", "ram"]
+        moved = max(moved, float(np.abs(g - g0).max()))
+        assert [frames[c].header.frame_id for c in links] == parents
+        chain = [_matrix(frames[c].transform) for c in links] + [_matrix(static["tool"].transform)]
         tool = _compose(chain)
         expected = _fk(urdf, "tool", dict(zip(cfg.ros.joint_names, g)))
         assert np.allclose(tool, expected, atol=1e-12), (t, tool, expected)
-    assert moved > 1e-3          # the X axis has moved: the frames follow it
+    assert moved > 5e-6          # the axes have moved: the frames follow them
 
 
-def test_tcp_actual_minus_nominal_is_the_recorded_deviation_times_the_magnification(gantry_bag):
+def test_tcp_actual_minus_nominal_is_the_recorded_deviation_times_the_magnification(machine_bag):
     from feed_axis_sim.bag.reader import iter_messages
-    path, cfg = gantry_bag
+    path, cfg = machine_bag
     dev, frames = {}, []
     for topic, t, msg in iter_messages(path, ["/tcp_deviation", "/tf"]):
         if topic == "/tcp_deviation":
             dev[t] = msg
         elif msg.transforms[0].child_frame_id == "tcp_nominal":
             frames.append((t, {x.child_frame_id: x.transform.translation for x in msg.transforms}))
-    assert len(frames) == 120
+    r = cfg.rates
+    assert len(frames) == -(-len(dev) // (r.monitor_hz // r.joint_states_hz)) and len(frames) > 10
     k = cfg.ros.tcp_magnification
     assert k == 1000.0
     peak = 0.0
@@ -189,7 +217,7 @@ def test_tcp_actual_minus_nominal_is_the_recorded_deviation_times_the_magnificat
         assert nom == pytest.approx(np.asarray(dev[t].nominal), abs=1e-15)
         assert act - nom == pytest.approx(k * np.asarray(dev[t].deviation), rel=1e-9, abs=1e-12)
         peak = max(peak, float(np.abs(dev[t].deviation).max()))
-    assert peak > 10e-6          # the deviation the frames show is there (tens of um on the X-Z move)
+    assert peak > 0.1e-6          # the deviation the frames show is there
 
 
 def test_the_magnification_is_the_files(tmp_path):
