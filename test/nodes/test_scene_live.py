@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_robot_description_is_latched_and_joint_states_effort_is_the_slide_force():
     pytest.importorskip("xacro")
-    from feed_axis_msgs.msg import PlantState
+    from feed_axis_sim.msg import PlantState
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
