@@ -18,6 +18,7 @@ bag holds only its own topics.
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence, Union
 
@@ -31,7 +32,7 @@ from feed_axis_sim.params import RunConfig
 from feed_axis_sim.sim.timebase import split_ns
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["SceneFrames", "SceneWriter", "scene_topics", "run_scene", "tf_message", "tcp_frames", "TF_TYPE", "STRING_TYPE", "Frame"]
+__all__ = ["SceneFrames", "SceneWriter", "scene_topics", "run_scene", "tf_message", "tf_cdr", "tcp_frames", "TF_TYPE", "STRING_TYPE", "Frame"]
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 STRING_TYPE = "std_msgs/msg/String"
@@ -125,6 +126,34 @@ def tf_message(ts: Any, stamp_ns: int, frames: Sequence[Frame]) -> Any:
     return T[TF_TYPE](transforms=out)
 
 
+def tf_cdr(stamp_ns: int, frames: Sequence[Frame]) -> bytes:
+    """tf2_msgs/msg/TFMessage of ``frames`` as CDR_LE bytes (the encapsulation header first),
+    every header at ``stamp_ns``: the bytes rosbags' ``serialize_cdr`` gives for
+    :func:`tf_message` (tested), written directly (about 30 times faster)."""
+    sec, nsec = split_ns(stamp_ns)
+    out = bytearray(b"\x00\x01\x00\x00")
+
+    def align(n: int) -> None:
+        out.extend(b"\x00" * (-(len(out) - 4) % n))      # alignment counts from the body's start
+
+    def string(text: str) -> None:
+        raw = text.encode() + b"\x00"
+        align(4)
+        out.extend(struct.pack("<I", len(raw)))
+        out.extend(raw)
+
+    align(4)
+    out.extend(struct.pack("<I", len(frames)))
+    for f in frames:
+        align(4)
+        out.extend(struct.pack("<iI", sec, nsec))
+        string(f.parent)
+        string(f.child)
+        align(8)
+        out.extend(struct.pack("<7d", *f.translation, *f.rotation))
+    return bytes(out)
+
+
 class SceneWriter:
     """Writes a run's scene topics into a bag, called once per recorded state and deviation.
 
@@ -159,21 +188,18 @@ class SceneWriter:
         self._static_done = True
         self.write(self.description_topic, stamp_ns,
                    self._serialize(self.ts.types[STRING_TYPE](data=self.frames.urdf), STRING_TYPE))
-        self.write(self.static_topic, stamp_ns,
-                   self._serialize(tf_message(self.ts, stamp_ns, self.frames.static_frames()), TF_TYPE))
+        self.write(self.static_topic, stamp_ns, tf_cdr(stamp_ns, self.frames.static_frames()))
 
     def state(self, stamp_ns: int, seq: int, axis_position: Vector) -> None:
         """A recorded state: the joints' frames at the joint_states rate (the static ones first)."""
         self._static(stamp_ns)
         if seq % self.frames.state_every == 0:
-            self.write(self.tf_topic, stamp_ns, self._serialize(
-                tf_message(self.ts, stamp_ns, self.frames.joint_frames(axis_position)), TF_TYPE))
+            self.write(self.tf_topic, stamp_ns, tf_cdr(stamp_ns, self.frames.joint_frames(axis_position)))
 
     def deviation(self, stamp_ns: int, seq: int, nominal: Vector, deviation: Vector) -> None:
         """A recorded TCP deviation: ``tcp_nominal`` and ``tcp_actual`` at the joint_states rate."""
         if seq % self.frames.deviation_every == 0:
-            self.write(self.tf_topic, stamp_ns, self._serialize(
-                tf_message(self.ts, stamp_ns, self.frames.tcp_frames(nominal, deviation)), TF_TYPE))
+            self.write(self.tf_topic, stamp_ns, tf_cdr(stamp_ns, self.frames.tcp_frames(nominal, deviation)))
 
     def record(self, topic: str, rec: Any) -> None:
         """A record of the batch schedule on its (relative) topic."""
@@ -201,15 +227,28 @@ class SceneWriter:
 
 
 class _FieldDecoder:
-    """Fields of a suite message from its CDR (the project's typestore)."""
+    """Float64 array fields of a suite message straight from its CDR, through the project's
+    column layout (:class:`~feed_axis_sim.bag.columns.CdrLayout`, rebuilt when a message's
+    layout differs); rosbags' full decode where the walker cannot lay the type out."""
 
     def __init__(self, ts: Any, name: str, fields: tuple[str, ...]) -> None:
         from feed_axis_sim.bag.typestore import MSG_PACKAGE
         self.ts, self.msgtype, self.fields = ts, f"{MSG_PACKAGE}/msg/{name}", fields
+        self.layout: Any = None
 
     def __call__(self, data: bytes) -> list[FloatArray]:
-        msg = self.ts.deserialize_cdr(data, self.msgtype)
-        return [np.asarray(getattr(msg, f), dtype=float) for f in self.fields]
+        from feed_axis_sim.bag.columns import CdrLayout, UnsupportedLayout
+        cols = self.layout.decode([data]) if self.layout is not None else None
+        if cols is None:
+            try:
+                self.layout = CdrLayout(self.ts, self.msgtype, data)
+                cols = self.layout.decode([data])
+            except UnsupportedLayout:
+                cols = None
+        if cols is None:
+            msg = self.ts.deserialize_cdr(data, self.msgtype)
+            return [np.asarray(getattr(msg, f), dtype=float) for f in self.fields]
+        return [np.asarray(cols[f][0], dtype=float) for f in self.fields]
 
 
 def run_scene(cfg: RunConfig) -> tuple[SceneFrames | None, str]:
