@@ -17,7 +17,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from feed_axis_sim.params import realtime_profile
 
 __all__ = ["RSP_ARGUMENT", "rsp_installed", "robot_state_publisher_nodes", "bringup_launch_description",
            "bringup_processes", "hardware_topics", "CONTROLLERS"]
@@ -48,13 +47,10 @@ def _join(*parts: str) -> str:
 
 
 def _config(arg: dict[str, str]) -> Any:
+    """The run configuration of the launch's parameter file and realtime profile."""
+    from feed_axis_sim.launch_description import _realtime_profile
     from feed_axis_sim.params import load_run_config
-    files = [arg["params_file"]]
-    if arg.get("clock_mode") == "realtime" and arg.get("realtime_profile"):
-        rp = arg["realtime_profile"]
-        profile = realtime_profile(arg["params_file"]) if rp == "auto" else Path(rp)
-        files += [str(profile)] if profile is not None else []
-    return load_run_config(files[0], files[1:])
+    return load_run_config(arg["params_file"], _realtime_profile(arg))
 
 
 def _rsp_node(namespace: str, urdf: str, use_sim_time: bool) -> Any:
@@ -68,19 +64,23 @@ def _rsp_node(namespace: str, urdf: str, use_sim_time: bool) -> Any:
 
 
 def robot_state_publisher_nodes(context: Any) -> list[Any]:
-    """OpaqueFunction: robot_state_publisher in the suite's namespace, as the argument asks."""
-    from launch.actions import LogInfo
+    """robot_state_publisher in the suite's namespace, as the argument asks (after the suite's
+    processes, whose arguments are checked: :func:`feed_axis_sim.launch_description.start_suite`)."""
+    import launch.logging
     arg = context.launch_configurations
     want = arg.get("robot_state_publisher", "auto")
+    log = launch.logging.get_logger(PACKAGE)
     if want == "false" or (want == "auto" and not rsp_installed()):
-        return [] if want == "false" else [LogInfo(msg="robot_state_publisher is not installed: not started "
-                                                       "(the suite publishes robot_description itself)")]
+        if want == "auto":
+            log.info("robot_state_publisher is not installed: not started (the suite publishes robot_description)")
+        return []
     from feed_axis_sim.description.model import render
     from feed_axis_sim.params import ParameterError
     try:
         urdf = render(_config(arg))
     except (ImportError, ParameterError, ValueError) as err:
-        return [LogInfo(msg=f"robot_state_publisher not started: no description ({err})")]
+        log.warning(f"robot_state_publisher not started: no description ({err})")
+        return []
     return [_rsp_node(arg["namespace"], urdf, arg.get("use_sim_time") == "true")]
 
 
@@ -94,8 +94,14 @@ def bringup_processes(context: Any) -> list[Any]:
     """OpaqueFunction: the suite, robot_state_publisher, the controller manager and the spawners."""
     from launch_ros.actions import Node
     from feed_axis_sim.description.model import render
-    from feed_axis_sim.launch_description import suite_processes
+    from feed_axis_sim.launch_description import check_arguments, fail_launch, suite_processes
+    refused = check_arguments(context)
+    if refused:
+        return refused
     arg = context.launch_configurations
+    if arg["robot_state_publisher"] not in ("true", "false"):
+        return fail_launch(context, f"launch argument robot_state_publisher:={arg['robot_state_publisher']!r} "
+                                    "is not one of true, false")
     ns = arg["namespace"].strip("/")
     hw, commands, states = hardware_topics(ns, arg["hardware_namespace"])
     cfg = _config(arg)
@@ -119,20 +125,22 @@ def bringup_launch_description(config_file: str) -> Any:
     from launch.event_handlers import OnProcessExit
     from launch.substitutions import PathJoinSubstitution
     from launch_ros.substitutions import FindPackageShare
-    from feed_axis_sim.launch_description import _arguments, on_node_exit
+    from feed_axis_sim.launch_description import CHOICES, _arguments, on_node_exit
     machine = Path(config_file).stem
     # the cell's inputs exist in realtime; a cell runs until it is stopped (an hour by default)
     defaults = {"clock_mode": "realtime", "duration": "3600.0", "record": "false",
                 "namespace": ""}
     described = {"namespace": "namespace of the controller manager, its controllers and robot_state_publisher"}
-    args = [(n, defaults.get(n, d), described.get(n, text), ch) for n, d, text, ch in _arguments(config_file)]
+    args = [(n, defaults.get(n, d), described.get(n, text), CHOICES.get(n)) for n, d, text in _arguments(config_file)]
     args += [("hardware_namespace", "hardware", "the suite (the emulated hardware) runs in "
               "<namespace>/<hardware_namespace>: its joint_states and joint_commands there", None),
              ("controllers_file", PathJoinSubstitution([FindPackageShare(PACKAGE), "config", "ros2_control",
                                                         f"{machine}_controllers.yaml"]),
               "controller_manager and controller parameters", None),
              (RSP_ARGUMENT[0], "true", "false: no robot_state_publisher", ["true", "false"])]
+    # the closed values in the description, checked by bringup_processes (one line each)
     return LaunchDescription(
-        [DeclareLaunchArgument(n, default_value=d, description=text, choices=ch) for n, d, text, ch in args]
+        [DeclareLaunchArgument(n, default_value=d, description=f"{text} ({'|'.join(ch)})" if ch else text)
+         for n, d, text, ch in args]
         + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)),
            OpaqueFunction(function=bringup_processes)])
