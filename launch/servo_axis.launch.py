@@ -3,6 +3,7 @@
     ros2 launch feed_axis_sim servo_axis.launch.py [params_file:=FILE] [clock_mode:=lockstep|realtime]
         [duration:=S] [namespace:=NS] [use_sim_time:=true|false] [record:=true|false]
         [record_dir:=bags] [run_name:=NAME] [container:=true|false]
+        [robot_state_publisher:=auto|true|false]
 
 Arguments, supervision: feed_axis_sim/launch_description.py (`--show-args` lists them).
 """
