@@ -104,8 +104,12 @@ def bringup_processes(context: Any) -> list[Any]:
                                     "is not one of true, false")
     ns = arg["namespace"].strip("/")
     hw, commands, states = hardware_topics(ns, arg["hardware_namespace"])
-    cfg = _config(arg)
-    urdf = render(cfg, ros2_control=True, joint_commands_topic=commands, joint_states_topic=states)
+    from feed_axis_sim.params import ParameterError
+    try:
+        cfg = _config(arg)
+        urdf = render(cfg, ros2_control=True, joint_commands_topic=commands, joint_states_topic=states)
+    except (ImportError, ParameterError, ValueError) as err:
+        return fail_launch(context, f"no robot description for the controller manager: {err}")
     cm = "/" + _join(ns, "controller_manager")
     out = suite_processes(context, namespace=hw)
     if arg["robot_state_publisher"] != "false":

@@ -19,7 +19,8 @@ from feed_axis_sim.params import ParameterError, RunConfig
 from feed_axis_sim.typing import FloatArray
 
 __all__ = ["JointSpec", "MACHINE_AXES", "joint_specs", "screw_ratios", "peak_torques", "slide_forces",
-           "xacro_arguments", "xacro_file", "render", "urdf_dir", "TOOL_FRAME", "TCP_NOMINAL", "TCP_ACTUAL"]
+           "xacro_arguments", "xacro_file", "render", "urdf_dir", "DescriptionError", "TOOL_FRAME", "TCP_NOMINAL",
+           "TCP_ACTUAL"]
 
 #: the machine's axes in its own order (the order of joint_states and of ros.joint_names)
 MACHINE_AXES = {"servo_axis": ("x",), "stepper_stage": ("x",), "gantry": ("x", "y", "z")}
@@ -180,10 +181,28 @@ def xacro_file(machine: str) -> Path:
 
 def render(cfg: RunConfig, ros2_control: bool = False, joint_commands_topic: str = "joint_commands",
            joint_states_topic: str = "joint_states") -> str:
-    """The URDF of the machine of ``cfg`` (xacro rendered with :func:`xacro_arguments`)."""
+    """The URDF of the machine of ``cfg`` (xacro rendered with :func:`xacro_arguments`).
+
+    Raises
+    ------
+    ImportError
+        xacro is not installed.
+    DescriptionError
+        The xacro files are not found or do not render.
+    ParameterError
+        The parameter file cannot give the description (:func:`joint_specs`).
+    """
     import xacro   # PyPI / ROS xacro; imported here: the rest of the project runs without it
     args = xacro_arguments(cfg, ros2_control, joint_commands_topic, joint_states_topic)
-    doc = xacro.process_file(str(xacro_file(cfg.machine)), mappings=args)
+    try:
+        path = xacro_file(cfg.machine)
+        doc = xacro.process_file(str(path), mappings=args)
+    except (OSError, xacro.XacroException) as err:
+        raise DescriptionError(f"cannot render the {cfg.machine} description: {err}") from err
     text: str = doc.toprettyxml(indent="  ")
     return text
+
+
+class DescriptionError(ValueError):
+    """The description cannot be rendered (its xacro files not installed, a xacro error)."""
 

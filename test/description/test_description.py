@@ -315,3 +315,11 @@ def test_the_docs_figures_are_small_and_each_is_shown_in_the_docs():
     for f in figures:
         assert f.stat().st_size < 200_000, f
         assert f"figures/{f.name}" in text, f"{f.name} is not embedded in README.md or docs/"
+
+
+def test_an_install_without_the_xacro_files_has_no_description_and_says_why(monkeypatch, tmp_path):
+    from feed_axis_sim.bag.scene import run_scene
+    from feed_axis_sim.description import model
+    monkeypatch.setattr(model, "urdf_dir", lambda: tmp_path)       # an install without share/.../urdf
+    frames, why = run_scene(load_run_config(ROOT / "config" / "servo_axis.yaml"))
+    assert frames is None and "cannot render the servo_axis description" in why
