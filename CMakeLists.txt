@@ -61,7 +61,7 @@ endforeach()
 # the project's command line on the PATH of a sourced workspace too
 install(PROGRAMS "${CMAKE_CURRENT_BINARY_DIR}/executables/feed-axis-sim" DESTINATION bin)
 
-install(DIRECTORY config launch DESTINATION share/${PROJECT_NAME})
+install(DIRECTORY config launch urdf rviz foxglove DESTINATION share/${PROJECT_NAME})
 
 if(BUILD_TESTING)
   find_package(ament_cmake_pytest REQUIRED)

@@ -9,7 +9,9 @@
 
   <!-- Every key below is one that rosdep's base.yaml / python.yaml or the ROS distribution defines;
        test/test_package_dependencies.py checks the list against what the package and its tests import.
-       dask, distributed and pyarrow (feed-axis-sim sweep) have no rosdep key: an optional extra, README. -->
+       dask, distributed and pyarrow (feed-axis-sim sweep) have no rosdep key: an optional extra, README.
+       The ros2_control bring-up (launch/*_bringup.launch.py) needs controller_manager, joint_state_broadcaster,
+       joint_trajectory_controller and topic_based_ros2_control (no key: from source), docs/ros_cell.md. -->
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>ament_cmake_python</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
@@ -36,12 +38,18 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>xacro</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
 
   <test_depend>ament_cmake_pytest</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-psutil</test_depend>
+  <test_depend>python3-yourdfpy-pip</test_depend>
 
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -57,7 +57,7 @@ fi
 # and its executables) into the venv prefix, as it builds it in a ROS workspace: the ament layout
 # (lib/feed_axis_sim/<node>, share/feed_axis_sim/...) lands in .venv. The symlink install keeps the
 # sources live (edit, rerun); a new or removed source file, or a change to the build files, rebuilds.
-src_hash=$( (echo CMakeLists.txt package.xml setup.cfg setup.py; find msg_defs config launch -type f) \
+src_hash=$( (echo CMakeLists.txt package.xml setup.cfg setup.py; find msg_defs config launch urdf rviz foxglove -type f) \
   | sort | xargs cat | cat - <(find feed_axis_sim -name '*.py' | sort) | sha256sum | cut -c1-16)
 if [ ! -f "$STAMPS/colcon-$src_hash" ]; then
   echo "[setup] colcon build (feed_axis_sim: interfaces, Python package, executables)"

@@ -27,10 +27,13 @@ PYTHON_KEYS = {
     "pytest": "python3-pytest",
     "hypothesis": "python3-hypothesis",
     "psutil": "python3-psutil",
+    "PIL": "python3-pil",
+    "mpl_toolkits": "python3-matplotlib",   # matplotlib's own 3D axes
 }
 #: ROS packages the package imports (their rosdep key is their name)
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "ament_index_python", "launch", "launch_ros", "std_msgs", "sensor_msgs",
-                "diagnostic_msgs", "trajectory_msgs", "rosgraph_msgs", "builtin_interfaces"}
+                "diagnostic_msgs", "trajectory_msgs", "rosgraph_msgs", "builtin_interfaces", "xacro", "geometry_msgs",
+                "tf2_msgs"}
 #: no rosdep key: `feed-axis-sim sweep` alone needs them, an optional extra (README)
 OPTIONAL = {"dask", "distributed", "pyarrow"}
 #: keys used by other means than a Python import
@@ -39,6 +42,8 @@ NOT_IMPORTED = {
     "std_msgs", "builtin_interfaces", "action_msgs", "unique_identifier_msgs",                 # the interfaces' deps
     "rosidl_default_runtime",                                                                  # the generated code's
     "python3-pytest-timeout",                                                                  # setup.cfg `timeout`
+    "python3-yourdfpy-pip",                                             # pytest.importorskip in test/description
+    "robot_state_publisher",                                            # started by the launch files
 }
 
 
@@ -105,6 +110,8 @@ def test_keys_used_by_other_means_are_where_they_are_used():
                 "action_msgs", "unique_identifier_msgs"):
         assert re.search(rf"find_package\({pkg}\b", cmake), pkg
     assert re.search(r"^timeout\s*=", (ROOT / "setup.cfg").read_text(), re.M), "pytest-timeout's option"
+    assert "importorskip(\"yourdfpy\")" in "".join(f.read_text() for f in (ROOT / "test").rglob("*.py"))
+    assert "robot_state_publisher" in (ROOT / "feed_axis_sim/launch_description.py").read_text()
 
 
 def test_the_optional_extras_are_imported_by_the_sweep_alone_and_documented():
