@@ -104,11 +104,14 @@ def check_arguments(context: Any) -> list[Any]:
     return []
 
 
-def suite_processes(context: Any) -> list[Any]:
-    """OpaqueFunction: the node processes the evaluated launch arguments ask for."""
+def suite_processes(context: Any, namespace: str | None = None) -> list[Any]:
+    """OpaqueFunction: the node processes the evaluated launch arguments ask for (``namespace``:
+    instead of the argument's, as the ros2_control bring-up puts the suite under its own)."""
     from launch_ros.actions import Node
     from launch_ros.parameter_descriptions import ParameterValue
-    arg = context.launch_configurations
+    arg = dict(context.launch_configurations)
+    if namespace is not None:
+        arg["namespace"] = namespace
     record = arg["record"] == "true"
     # the nodes start in step by themselves: no launcher-only parameters; `record` tells the
     # plant to wait for the recorder (and the container to compose one)
@@ -188,4 +191,27 @@ def suite_launch_description(config_file: str) -> Any:
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=described(description, name))
          for name, default, description in _arguments(config_file)]
-        + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)), OpaqueFunction(function=start_suite)])
+        + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)), _robot_state_publisher_argument(),
+           OpaqueFunction(function=_start_suite_and_rsp)])
+
+
+# --- robot_state_publisher beside the suite (feed_axis_sim/bringup.py) ---
+
+def _robot_state_publisher_argument() -> Any:
+    """robot_state_publisher:=auto|true|false."""
+    from launch.actions import DeclareLaunchArgument
+    from feed_axis_sim.bringup import RSP_ARGUMENT
+    name, default, description, choices = RSP_ARGUMENT
+    return DeclareLaunchArgument(name, default_value=default, description=f"{description} ({'|'.join(choices)})")
+
+
+def _start_suite_and_rsp(context: Any) -> list[Any]:
+    """OpaqueFunction: :func:`start_suite`, and robot_state_publisher where it asks for one."""
+    from launch.actions import Shutdown
+    from feed_axis_sim.bringup import RSP_ARGUMENT, robot_state_publisher_nodes
+    name, _, _, choices = RSP_ARGUMENT
+    value = context.launch_configurations[name]
+    if value not in choices:
+        return fail_launch(context, f"launch argument {name}:={value!r} is not one of {', '.join(choices)}")
+    out = start_suite(context)
+    return out if any(isinstance(a, Shutdown) for a in out) else out + robot_state_publisher_nodes(context)
