@@ -17,7 +17,8 @@ test: setup
 	@$(VENV)/bin/mypy
 	@$(ENV) $(PY) -m pytest -q test
 
-# the slow set alone: reference runs, the workspace build with its colcon test (CI runs it after make test)
+# the slow set alone: reference runs, the workspace build with its colcon test, the tests across network
+# namespaces (test/hosts: as root; they skip otherwise). CI runs it after make test
 test-slow: setup
 	@$(ENV) $(PY) -m pytest -q -m slow test
 
