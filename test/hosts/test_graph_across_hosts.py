@@ -25,13 +25,15 @@ LINK_FLOOR = 100_000
 
 
 def start_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path, *args: str,
-                name: str = "split", timeout: float = RUN_TIMEOUT_S - 30) -> list[tuple[subprocess.Popen[str], Path]]:
+                name: str = "split", timeout: float = RUN_TIMEOUT_S - 30,
+                split: tuple[str, str] = (ON_A, ON_B)) -> list[tuple[subprocess.Popen[str], Path]]:
     """``feed-axis-sim launch SERVO ARGS --record ... --nodes ...`` on host a and on host b
-    at once: the same command line but for ``--nodes``; the processes and their stderr logs."""
+    at once: the same command line but for ``--nodes`` (``split``: a's and b's nodes); the
+    processes and their stderr logs."""
     common = ["launch", SERVO, *args, "--record", str(tmp / "bags"), "--name", name, "--json",
               "--timeout", str(timeout)]
     procs = []
-    for host, nodes, env in ((a, ON_A, env_a), (b, ON_B, env_b)):
+    for host, nodes, env in ((a, split[0], env_a), (b, split[1], env_b)):
         log = tmp / f"{name}_{host.name}.log"
         procs.append((host.popen(*cli(*common, "--nodes", nodes), env=env, stdout=subprocess.PIPE,
                                  stderr=open(log, "w"), text=True, cwd=tmp), log))
@@ -39,9 +41,9 @@ def start_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], 
 
 
 def launch_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path,
-                 *args: str) -> tuple[dict, dict]:
+                 *args: str, split: tuple[str, str] = (ON_A, ON_B)) -> tuple[dict, dict]:
     """:func:`start_split` to the end of both launches (exit 0); both summaries."""
-    (pa, la), (pb, lb) = start_split(a, b, env_a, env_b, tmp, *args)
+    (pa, la), (pb, lb) = start_split(a, b, env_a, env_b, tmp, *args, split=split)
     return json.loads(finish(pa, la)), json.loads(finish(pb, lb))
 
 
@@ -91,19 +93,30 @@ def test_without_a_peer_the_hosts_do_not_discover_each_other(two_hosts, tmp_path
         assert p.returncode == 1 and "did not finish within 15 s" in log.read_text(), log.read_text()[-2000:]
 
 
-def test_realtime_across_two_hosts_records_every_state(two_hosts, tmp_path):
-    """The realtime profile (250 Hz, d = 1), the loop plant <-> controller on host a: the
-    link carries the setpoints to the controller and the state to the monitor and the
-    recorder. Every state the plant published is in host b's bag; how many slots hold on
-    a loaded machine is the benchmark's figure (bench/multi_host.py), not asserted."""
+#: the realtime splits: the loop plant <-> controller on host a (the link carries the
+#: setpoints and the state to the monitor and the recorder), or across the link (every state
+#: to the controller on b and every command back: bench/multi_host.py's split)
+REALTIME_SPLITS = {"loop_on_one_host": (ON_A, ON_B),
+                   "loop_across_the_link": ("plant_integrator,recorder",
+                                            "setpoint_generator,axis_controller,tcp_deviation_monitor")}
+
+
+@pytest.mark.parametrize("split", sorted(REALTIME_SPLITS))
+def test_realtime_across_two_hosts_records_every_state(two_hosts, tmp_path, split):
+    """The realtime profile (250 Hz, d = 1: one 4 ms period covers the link's round trip,
+    docs/multi_host.md) over two hosts: every state the plant published is in the
+    recorder's bag; how many slots hold on a loaded machine is the benchmark's figure
+    (bench/multi_host.py), not asserted."""
     a, b = two_hosts[0], two_hosts[1]
+    on_a, on_b = REALTIME_SPLITS[split]
     sa, sb = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
-                          "--mode", "realtime", "--duration", "2.0")
+                          "--mode", "realtime", "--duration", "2.0", split=(on_a, on_b))
     # the default deployment: each host's nodes composed in one process, those alone
-    assert sorted(sa["nodes"]["suite_container"]["composed"]) == sorted(ON_A.split(","))
-    assert sorted(sb["nodes"]["suite_container"]["composed"]) == sorted(ON_B.split(","))
-    published = sa["nodes"]["plant_integrator"]["published"]["state"]
-    recorded = sb["nodes"]["recorder"]["messages"]["/state"]
+    assert sorted(sa["nodes"]["suite_container"]["composed"]) == sorted(on_a.split(","))
+    assert sorted(sb["nodes"]["suite_container"]["composed"]) == sorted(on_b.split(","))
+    reports = {**sa["nodes"], **sb["nodes"]}
+    published = reports["plant_integrator"]["published"]["state"]
+    recorded = reports["recorder"]["messages"]["/state"]
     assert recorded == published > 0.5 * 2.0 * sa["control_rate_hz"], (recorded, published)
     loop = sa["loop"]
     assert loop["slots_hit"] + loop["slots_missed"] > 0 and a.veth_bytes() > LINK_FLOOR
