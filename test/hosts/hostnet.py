@@ -142,10 +142,63 @@ class Host:
         out: list[dict[str, Any]] = json.loads(self.ip("-j", "route", "show", "table", "all").stdout)
         return out
 
+    def rtps_tap(self, domain: int) -> "RtpsTap":
+        """Count, from now on, the bytes of RTPS user traffic (samples, not discovery) on
+        this host's veth, both ways (:class:`RtpsTap`)."""
+        return RtpsTap(self, domain)
+
     def veth_bytes(self) -> int:
         """Bytes sent plus received on this host's veth."""
         link = next(x for x in self.links() if x["ifname"] == self.veth)
         return int(link["stats64"]["tx"]["bytes"]) + int(link["stats64"]["rx"]["bytes"])
+
+
+#: a packet socket on the veth, counting the UDP payload bytes to RTPS user-traffic ports:
+#: 7400 + 250 domain + 11 + 2 participant (odd offsets; discovery, metatraffic, uses
+#: + 0 (multicast) and + 10 + 2 participant, even ones: the RTPS well-known ports)
+_TAP = """
+import signal, socket, struct, sys
+veth, base = sys.argv[1], 7400 + 250 * int(sys.argv[2])
+s = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(3))
+s.bind((veth, 0))
+s.settimeout(0.2)
+n = [0]
+stop = []
+signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+print("tapping", flush=True)
+while not stop:
+    try:
+        frame = s.recv(65535)
+    except socket.timeout:
+        continue
+    if len(frame) < 42 or frame[12:14] != b"\\x08\\x00" or frame[23] != 17:
+        continue
+    ihl = (frame[14] & 15) * 4
+    port, length = struct.unpack("!HH", frame[14 + ihl + 2:14 + ihl + 6])      # UDP: dst port, length
+    if port >= base and (port - base) % 2 == 1:
+        n[0] += length - 8
+print(n[0], flush=True)
+"""
+
+
+class RtpsTap:
+    """The RTPS user-traffic bytes on a host's veth while it runs (a packet socket in the
+    host's namespace): proof that samples crossed the link rather than shared memory."""
+
+    def __init__(self, host: Host, domain: int) -> None:
+        import sys
+        self.proc = host.popen(sys.executable, "-c", _TAP, host.veth, str(domain),
+                               stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout is not None
+        line = self.proc.stdout.readline()
+        if line.strip() != "tapping":
+            raise RuntimeError(f"the tap did not start: {line!r}")
+
+    def stop(self) -> int:
+        """End the count; the bytes seen."""
+        self.proc.send_signal(signal.SIGTERM)
+        out, _ = self.proc.communicate(timeout=30)
+        return int(out.split()[-1])
 
 
 class Hosts:

@@ -5,6 +5,7 @@ recorder on host b. DDS over UDP on the link only (conftest.dds_env)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -19,9 +20,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.timeout(900)]
 SERVO = str(CONFIG / "servo_axis.yaml")
 ON_A = "plant_integrator,axis_controller"
 ON_B = "setpoint_generator,tcp_deviation_monitor,recorder"
-#: [bytes] a lockstep run's samples over the link (measured: 1.2 MB for 0.5 s): far above
-#: what discovery alone exchanges, so the samples crossed the link and not shared memory
-LINK_FLOOR = 100_000
+#: the session's ROS domain (test/conftest.py), whose RTPS ports the link tap tells apart
+DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 
 
 def start_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path, *args: str,
@@ -41,10 +41,23 @@ def start_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], 
 
 
 def launch_split(a: Host, b: Host, env_a: dict[str, str], env_b: dict[str, str], tmp: Path,
-                 *args: str, split: tuple[str, str] = (ON_A, ON_B)) -> tuple[dict, dict]:
-    """:func:`start_split` to the end of both launches (exit 0); both summaries."""
+                 *args: str, split: tuple[str, str] = (ON_A, ON_B)) -> tuple[dict, dict, int]:
+    """:func:`start_split` to the end of both launches (exit 0); both summaries and the
+    bytes of RTPS user traffic (samples) on host a's link meanwhile."""
+    tap = a.rtps_tap(DOMAIN)
     (pa, la), (pb, lb) = start_split(a, b, env_a, env_b, tmp, *args, split=split)
-    return json.loads(finish(pa, la)), json.loads(finish(pb, lb))
+    sa, sb = json.loads(finish(pa, la)), json.loads(finish(pb, lb))
+    return sa, sb, tap.stop()
+
+
+def crossed(bag: str, recorder_host_nodes: str) -> int:
+    """[bytes] The payload of the recorded samples whose producer runs on the other host
+    than the recorder: each crossed the link at least once (RTPS headers come on top)."""
+    from feed_axis_sim.bag.reader import iter_raw
+    from feed_axis_sim.graph import PRODUCERS
+    here = recorder_host_nodes.split(",")
+    return sum(len(data) for topic, _, _, data in iter_raw(bag)
+               if (stream := topic.rsplit("/", 1)[-1]) in PRODUCERS and PRODUCERS[stream] not in here)
 
 
 def compare(a: str, b: str) -> subprocess.CompletedProcess[str]:
@@ -64,23 +77,23 @@ def batch_bag(tmp_path_factory) -> str:
 
 def test_lockstep_across_two_hosts_with_static_peers_equals_the_batch_run(two_hosts, batch_bag, tmp_path):
     a, b = two_hosts[0], two_hosts[1]
-    sa, sb = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
-                          "--mode", "lockstep", "--duration", "0.3")
+    sa, sb, link = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
+                                "--mode", "lockstep", "--duration", "0.3")
     assert set(sa["nodes"]) == set(ON_A.split(",")) and set(sb["nodes"]) == set(ON_B.split(","))
     assert sa["bag"] is None and sa["sim_time_s"] == pytest.approx(0.3)    # the bag is on the recorder's host
     cmp = compare(sb["bag"], batch_bag)
     assert cmp.returncode == 0, cmp.stdout
-    assert a.veth_bytes() > LINK_FLOOR
+    assert link > crossed(sb["bag"], ON_B) > 0         # the samples crossed the link, not shared memory
 
 
 def test_lockstep_across_hosts_through_a_discovery_server_equals_the_batch_run(three_hosts, batch_bag, tmp_path):
     a, b, c = three_hosts[0], three_hosts[1], three_hosts[2]
     discovery_server(c, tmp_path)
-    sa, sb = launch_split(a, b, dds_env(a, server=c), dds_env(b, server=c), tmp_path,
-                          "--mode", "lockstep", "--duration", "0.3")
+    sa, sb, link = launch_split(a, b, dds_env(a, server=c), dds_env(b, server=c), tmp_path,
+                                "--mode", "lockstep", "--duration", "0.3")
     cmp = compare(sb["bag"], batch_bag)
     assert cmp.returncode == 0, cmp.stdout
-    assert a.veth_bytes() > LINK_FLOOR and c.veth_bytes() > 0      # discovery through c, data a <-> b
+    assert link > crossed(sb["bag"], ON_B) > 0 and c.veth_bytes() > 0      # discovery through c, data a <-> b
 
 
 def test_without_a_peer_the_hosts_do_not_discover_each_other(two_hosts, tmp_path):
@@ -109,8 +122,8 @@ def test_realtime_across_two_hosts_records_every_state(two_hosts, tmp_path, spli
     (bench/multi_host.py), not asserted."""
     a, b = two_hosts[0], two_hosts[1]
     on_a, on_b = REALTIME_SPLITS[split]
-    sa, sb = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
-                          "--mode", "realtime", "--duration", "2.0", split=(on_a, on_b))
+    sa, sb, link = launch_split(a, b, dds_env(a, peers=[b]), dds_env(b, peers=[a]), tmp_path,
+                                "--mode", "realtime", "--duration", "2.0", split=(on_a, on_b))
     # the default deployment: each host's nodes composed in one process, those alone
     assert sorted(sa["nodes"]["suite_container"]["composed"]) == sorted(on_a.split(","))
     assert sorted(sb["nodes"]["suite_container"]["composed"]) == sorted(on_b.split(","))
@@ -119,7 +132,9 @@ def test_realtime_across_two_hosts_records_every_state(two_hosts, tmp_path, spli
     recorded = reports["recorder"]["messages"]["/state"]
     assert recorded == published > 0.5 * 2.0 * sa["control_rate_hz"], (recorded, published)
     loop = sa["loop"]
-    assert loop["slots_hit"] + loop["slots_missed"] > 0 and a.veth_bytes() > LINK_FLOOR
+    assert loop["slots_hit"] + loop["slots_missed"] > 0
+    bag = (sa if "recorder" in on_a else sb)["bag"]
+    assert link > crossed(bag, on_a if "recorder" in on_a else on_b) > 0
 
 
 def test_two_machines_on_two_hosts_each_record_their_own_topics(two_hosts, tmp_path):
