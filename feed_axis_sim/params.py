@@ -419,9 +419,31 @@ class RatesParams:
 
 @dataclass(frozen=True, kw_only=True)
 class RecordingParams:
+    """What the recorder writes, named after ``ros2 bag record``'s options."""
+
     topics: tuple[str, ...] = spec(("setpoint", "command", "state", "tcp_deviation", "run_status"),
-                                   doc="relative topic names the recorder writes into the bag")
+                                   doc="topics the recorder writes into the bag: relative names in the machine's "
+                                       "namespace, absolute ones as given (ros2 bag record --topics)")
+    regex: str = spec("", doc="also every topic whose name contains a match of this regular expression "
+                              "('' = none; ros2 bag record --regex)")
+    exclude_regex: str = spec("", doc="no topic whose name contains a match of this regular expression "
+                                      "('' = none; ros2 bag record --exclude-regex)")
+    polling_interval: float = spec(0.1, unit="s", positive=True, max=60.0,
+                                   doc="how often the recorder looks for new topics to record on the graph "
+                                       "(ros2 bag record --polling-interval)")
+    max_bag_size: int = spec(0, unit="B", min=0, doc="split the bag once a file holds this many bytes (0: never; "
+                                                      "ros2 bag record --max-bag-size)")
+    max_bag_duration: float = spec(0.0, unit="s", min=0.0,
+                                   doc="split the bag once a file spans this much recorded time (0: never; "
+                                       "ros2 bag record --max-bag-duration)")
     compression: str = spec("none", choices=("none", "zstd"), doc="MCAP chunk compression")
+
+    def __post_init__(self) -> None:
+        for name in ("regex", "exclude_regex"):
+            try:
+                re.compile(getattr(self, name))
+            except re.error as err:
+                raise ParameterError(f"recording.{name}", f"not a regular expression: {err}") from None
 
 
 @dataclass(frozen=True, kw_only=True)

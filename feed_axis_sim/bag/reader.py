@@ -2,10 +2,11 @@
 description (metadata.yaml, or the custom_data.yaml a killed writer leaves)."""
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Generator, Iterator
 
 import yaml
 from rosbags.highlevel import AnyReader
@@ -17,7 +18,7 @@ from feed_axis_sim.bag.typestore import BagTypes, typestore
 from feed_axis_sim.params import load_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "mcap_file", "iter_bag", "iter_payloads", "bag_custom_data"]
+           "ReadState", "mcap_file", "mcap_files", "iter_bag", "iter_payloads", "bag_custom_data"]
 
 
 @dataclass
@@ -91,15 +92,52 @@ def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator
         raise BagError(f"cannot read bag '{path}': {err}") from err
 
 
-def mcap_file(path: Path) -> Path:
-    """The .mcap of a bag folder (or the file itself)."""
+def _file_index(f: Path) -> tuple[int, str]:
+    m = re.search(r"_(\d+)\.mcap$", f.name)
+    return (int(m.group(1)) if m else -1, f.name)
+
+
+def mcap_files(path: str | Path) -> list[Path]:
+    """The .mcap files of a bag folder in recording order (or the file itself).
+
+    A split bag's files (``<bag>_0.mcap``, ``<bag>_1.mcap`` ...) in the order of
+    metadata.yaml's ``relative_file_paths``, or of their index where the writer never closed.
+
+    Raises
+    ------
+    BagError
+        Neither an .mcap file nor a folder with one.
+    """
+    path = Path(path)
     if path.is_file():
-        return path
-    files = sorted(path.glob("*.mcap"))
-    if not path.is_dir() or not files:
+        return [path]
+    files = sorted(path.glob("*.mcap"), key=_file_index) if path.is_dir() else []
+    if not files:
         raise BagError(f"'{path}' is neither an .mcap file nor a bag folder with one")
+    meta = path / "metadata.yaml"
+    if meta.is_file():
+        try:
+            listed = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {}) \
+                .get("relative_file_paths") or []
+        except yaml.YAMLError:
+            listed = []
+        named = [path / str(p) for p in listed]
+        if named and all(f.is_file() for f in named):
+            return named
+    return files
+
+
+def mcap_file(path: Path) -> Path:
+    """The .mcap of a single-file bag folder (or the file itself).
+
+    Raises
+    ------
+    BagError
+        No .mcap, or a split bag (several files: :func:`mcap_files`).
+    """
+    files = mcap_files(path)
     if len(files) > 1:
-        raise BagError(f"bag '{path}' is split into {len(files)} files; only single-file bags are analysed")
+        raise BagError(f"bag '{path}' is split into {len(files)} files; read it with mcap_files")
     return files[0]
 
 
@@ -107,9 +145,12 @@ def mcap_file(path: Path) -> Path:
 class ReadState:
     """How far a tolerant read got."""
 
-    complete: bool = False          # the footer was reached (the writer closed the file)
+    complete: bool = False          # the footer was reached (the writer closed every file)
     error: str = ""                 # why reading stopped early
     schemas: dict[str, str] = field(default_factory=dict)   # message type -> its .msg text in the file
+    #: topic -> its MCAP channel metadata (offered_qos_profiles, topic_type_hash)
+    channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    files: int = 0                  # files read (a split bag has several)
 
 
 def iter_mcap_raw(path: str | Path, state: ReadState | None = None
@@ -118,16 +159,29 @@ def iter_mcap_raw(path: str | Path, state: ReadState | None = None
 
     Reads with ``mcap``'s non-seeking :class:`~mcap.stream_reader.StreamReader`, so neither
     the summary nor the footer is needed: a file whose writer was killed yields every
-    message of its complete chunks and then stops (``state.error`` says why).
+    message of its complete chunks and then stops (``state.error`` says why). The files of
+    a split bag are read one after the other; ``state.complete`` holds when every one of
+    them ends in its footer.
     """
+    state = state if state is not None else ReadState()
+    files = mcap_files(Path(path))
+    complete = True
+    for f in files:
+        ok = yield from _iter_one(f, state, len(files) > 1)
+        complete = complete and ok
+        state.files += 1
+    state.complete = complete
+
+
+def _iter_one(path: Path, state: ReadState, named: bool) -> Generator[tuple[str, str, int, bytes], None, bool]:
     from mcap.exceptions import McapError
     from mcap.records import Channel, Footer, Message, Schema
     from mcap.stream_reader import StreamReader
 
-    state = state if state is not None else ReadState()
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
-    with open(mcap_file(Path(path)), "rb") as fh:
+    footer = False
+    with open(path, "rb") as fh:
         reader = StreamReader(fh, validate_crcs=False)
         try:
             for rec in reader.records:
@@ -139,12 +193,15 @@ def iter_mcap_raw(path: str | Path, state: ReadState | None = None
                     state.schemas[rec.name] = rec.data.decode("utf-8", "replace") if rec.encoding == "ros2msg" else ""
                 elif isinstance(rec, Channel):
                     channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                    state.channel_metadata.setdefault(rec.topic, dict(rec.metadata))
                 elif isinstance(rec, Footer):
-                    state.complete = True
+                    footer = True
         except (McapError, EOFError, ValueError, OSError, KeyError, struct.error, RuntimeError) as err:
             # a cut file ends inside a record (EndOfFile, short read) or inside a chunk
             # (bad length, a decompressor's error): what came before stays valid
-            state.error = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+            why = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+            state.error = f"{path.name}: {why}" if named else why
+    return footer
 
 
 def topic_types(path: str | Path) -> dict[str, str]:

@@ -3,18 +3,21 @@
 The MCAP goes through ``mcap``'s public :class:`mcap.writer.Writer` (chunks of ~1 MiB,
 zstd or none; its ``flush`` closes the open chunk, which keeps a killed recorder's loss
 to one flush interval); metadata.yaml is written on close in the rosbag2 format (version 9)
-that ``ros2 bag`` and rosbags read. Besides the topics, every bag carries in metadata.yaml
+that ``ros2 bag`` and rosbags read: per topic the offered QoS profiles and the type hash,
+the files of a split bag, ``ros_distro``. Besides the topics, every bag carries in metadata.yaml
 ``custom_data``: the run's full parameter set (YAML), the machine, clock mode, rates,
 project version and command line, so ``analyze`` needs nothing but the bag.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sys
 import time
+from functools import lru_cache
 from pathlib import Path
-from typing import IO, Any, Mapping
+from typing import IO, Any, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -22,13 +25,15 @@ from mcap.writer import CompressionType, Writer
 
 from feed_axis_sim import __version__
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.bag.msgdefs import UnknownType, full_text, installed_hash
+from feed_axis_sim.bag.qos import Qos, parse_profiles, profiles_list, profiles_yaml
 from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw
 from feed_axis_sim.bag.record_fields import FieldKind, record_items
 from feed_axis_sim.bag.typestore import typestore
 from feed_axis_sim.sim.timebase import split_ns
 
 __all__ = ["BagWriter", "run_info", "record_to_message", "repair", "check_record_dir", "CHUNK_SIZE",
-           "ROSBAG2_VERSION"]
+           "ROSBAG2_VERSION", "ros_distro"]
 
 #: uncompressed bytes per MCAP chunk (rosbag2's and mcap's default); a chunk is also closed
 #: every ``flush_interval``, whichever comes first
@@ -37,6 +42,23 @@ CHUNK_SIZE = 2**20
 ROSBAG2_VERSION = 9
 #: the wall clock of the flush interval [s]
 _clock = time.monotonic
+#: bytes of an MCAP message record besides its data (opcode, length, channel, sequence, two times)
+_MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+
+
+@lru_cache(maxsize=1)
+def ros_distro() -> str:
+    """The ROS distribution: ``ROS_DISTRO`` as a sourced ROS sets it, else the distribution
+    of the installed rclpy wheel (``ros-<distro>-rclpy``), else ""."""
+    env = os.environ.get("ROS_DISTRO", "")
+    if env:
+        return env
+    from importlib.metadata import distributions
+    for dist in distributions():
+        m = re.fullmatch(r"ros[-_]([a-z]+)[-_]rclpy", (dist.metadata["Name"] or "").lower())
+        if m:
+            return m.group(1)
+    return ""
 
 
 def run_info(machine: str, clock_mode: str, sections: Mapping[str, Any], rates: Mapping[str, Any],
@@ -85,13 +107,22 @@ def record_to_message(ts: Any, msgtype: str, record: Any) -> Any:
 
 
 class BagWriter:
-    """A rosbag2 bag (metadata.yaml + one .mcap) written through ``mcap``'s public writer.
+    """A rosbag2 bag (metadata.yaml + one or more .mcap) written through ``mcap``'s public writer.
 
-    Topics are declared up front (name -> message type); each type's schema is the
-    ``ros2msg`` definition rosbags generates from the project's typestore, each channel's
-    encoding ``cdr``, so ``ros2 bag``, rosbags and the mcap tools read the bag.
-    ``write_record`` serialises a record of :mod:`feed_axis_sim.sim.records`; ``write_cdr``
-    stores CDR bytes as received (the recorder node need not deserialise).
+    Topics are declared up front (name -> message type) or while writing (:meth:`add_topic`,
+    a topic the recorder discovers). Each type's schema is its ``.msg`` text as installed,
+    comments included, with its dependencies after rosbag2's delimiter lines
+    (:func:`feed_axis_sim.bag.msgdefs.full_text`; the ``ros2msg`` definition rosbags
+    generates where no ``.msg`` is installed); each channel's encoding is ``cdr`` and its
+    metadata, as rosbag2_storage_mcap writes it, ``offered_qos_profiles`` (the publishers'
+    profiles, rosbag2's YAML) and ``topic_type_hash`` (RIHS01). ``write_record`` serialises
+    a record of :mod:`feed_axis_sim.sim.records`; ``write_cdr`` stores CDR bytes as received
+    (the recorder node need not deserialise).
+
+    With ``max_bag_size`` or ``max_bag_duration`` the bag is split as ``ros2 bag record
+    --max-bag-size/--max-bag-duration`` splits it: files ``<bag>_0.mcap``, ``<bag>_1.mcap``
+    ..., the next one opened before the message that would be the first past a limit, each
+    a complete MCAP with every schema and channel, metadata.yaml's ``files`` listing all.
 
     Parameters
     ----------
@@ -108,23 +139,38 @@ class BagWriter:
     flush_interval : float
         [s] wall: the open chunk is closed and pushed to the file at least this often, so
         a writer killed with SIGKILL loses at most that much (``repair`` restores the rest).
+    definitions : mapping, optional
+        Message type -> its ``.msg`` text to store as the schema instead of the installed
+        one (``repair`` keeps the definitions of the bag it rewrites).
     flush_after : str, optional
         A topic: a due flush waits for its next message (up to a second ``flush_interval``).
         Closing a chunk costs about 0.9 us per message it holds (mcap's message index, in
         Python: bench/bag_flush.py); the recorder names the last message of a control period
         (the command), so the flush falls into the period's slack instead of delaying the
         next tick.
-    definitions : mapping, optional
-        Message type -> its ``.msg`` text to store as the schema instead of the project's
-        (``repair`` keeps the definitions of the bag it rewrites).
+    qos : mapping, optional
+        Topic -> the offered QoS profiles of its publishers (default: none recorded).
+    type_hashes : mapping, optional
+        Topic -> its type's RIHS01 hash as the publishers report it (default: the installed
+        type's).
+    max_bag_size : int
+        [bytes] split once the current file holds this much (the open chunk counted
+        uncompressed); 0: no split by size.
+    max_bag_duration : float
+        [s] split once a message's log time is this far past the current file's first; 0:
+        no split by time.
     """
 
     def __init__(self, path: str | Path, topics: Mapping[str, str], info: Mapping[str, str],
                  overwrite: bool = False, compression: str = "none", flush_interval: float = 0.5,
-                 definitions: Mapping[str, str] | None = None, flush_after: str | None = None) -> None:
+                 definitions: Mapping[str, str] | None = None, flush_after: str | None = None,
+                 qos: Mapping[str, Sequence[Qos]] | None = None, type_hashes: Mapping[str, str] | None = None,
+                 max_bag_size: int = 0, max_bag_duration: float = 0.0) -> None:
         self.path = Path(path)
         if compression not in ("none", "zstd"):
             raise BagError(f"bag '{self.path}': compression '{compression}' is not one of none, zstd")
+        if max_bag_size < 0 or max_bag_duration < 0:
+            raise BagError(f"bag '{self.path}': max_bag_size and max_bag_duration must be >= 0")
         if self.path.exists():
             if not overwrite:
                 raise BagError(f"bag '{self.path}' exists already (choose another run name)")
@@ -132,33 +178,121 @@ class BagWriter:
         self._ts = typestore()
         self._info = {str(k): str(v) for k, v in info.items()}
         self.compression = compression
-        self.mcap_path = self.path / f"{self.path.name}.mcap"
+        self.max_bag_size = int(max_bag_size)
+        self.max_bag_duration_ns = int(round(max_bag_duration * 1e9))
+        self.split = bool(self.max_bag_size or self.max_bag_duration_ns)
+        self._definitions = dict(definitions or {})
+        self._types: dict[str, str] = {}
+        self._qos: dict[str, list[Qos]] = {}
+        self._hashes: dict[str, str] = {}
+        self._schema_text: dict[str, str] = {}
+        self.counts: dict[str, int] = {}
+        self.files: list[dict[str, Any]] = []      # per finished file: path, start, duration, count
+        self._t_min, self._t_max = 2**63 - 1, 0
+        self.flush_interval = flush_interval
+        self.flush_after = flush_after
+        self._stream: IO[bytes] | None = None
+        self._writer: Writer | None = None
         try:
             self.path.mkdir(parents=True)
             # the run's description beside the MCAP from the start (metadata.yaml comes on
             # close), so a killed recording still says what it was
             (self.path / "custom_data.yaml").write_text(yaml.safe_dump(self._info, sort_keys=False))
-            self._stream: IO[bytes] | None = open(self.mcap_path, "xb")
         except OSError as err:
             raise BagError(f"cannot create bag '{self.path}': {err.strerror or err}") from err
-        self._writer: Writer | None = Writer(
-            self._stream, chunk_size=CHUNK_SIZE,
-            compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE)
-        self._writer.start(profile="ros2", library=f"feed_axis_sim {__version__}")
-        self._types = dict(topics)
-        self._channels: dict[str, int] = {}
-        schemas: dict[str, int] = {}
+        self._open_file()
         for name, msgtype in topics.items():
-            if msgtype not in schemas:
-                msgdef = (definitions or {}).get(msgtype) or self._ts.generate_msgdef(msgtype, ros_version=2)[0]
-                schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", msgdef.encode())
-            self._channels[name] = self._writer.register_channel(
-                name, "cdr", schemas[msgtype], {"offered_qos_profiles": "[]"})
-        self.counts = {name: 0 for name in topics}
-        self._t_min, self._t_max = 2**63 - 1, 0
-        self.flush_interval = flush_interval
-        self.flush_after = flush_after
+            self.add_topic(name, msgtype, (qos or {}).get(name, ()), (type_hashes or {}).get(name))
         self._last_flush = _clock()
+
+    # -- files ---------------------------------------------------------------------------
+    def _open_file(self) -> None:
+        n = len(self.files)
+        self.mcap_path = self.path / (f"{self.path.name}_{n}.mcap" if self.split else f"{self.path.name}.mcap")
+        try:
+            self._stream = open(self.mcap_path, "xb")
+        except OSError as err:
+            raise BagError(f"cannot create bag '{self.path}': {err.strerror or err}") from err
+        # chunks are closed here (flush at CHUNK_SIZE pending bytes), so the file's size is known
+        self._writer = Writer(self._stream, chunk_size=2**62,
+                              compression=CompressionType.ZSTD if self.compression == "zstd" else CompressionType.NONE)
+        self._writer.start(profile="ros2", library=f"feed_axis_sim {__version__}")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._file_count = 0
+        self._file_t_min, self._file_t_max = 2**63 - 1, 0
+        self._pending = 0
+        for name in self._types:
+            self._register(name)
+
+    def _finish_file(self) -> None:
+        """Summary, footer and the rosbag2 metadata record of the current file; it is closed."""
+        writer, self._writer = self._writer, None
+        assert writer is not None and self._stream is not None
+        start = self._file_t_min if self._file_count else 0
+        self.files.append({"path": self.mcap_path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                           "duration": {"nanoseconds": max(0, self._file_t_max - start) if self._file_count else 0},
+                           "message_count": self._file_count})
+        # as rosbag2's MCAP storage does: the bag's metadata also inside each file
+        writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(self._metadata(), sort_keys=False)})
+        writer.finish()  # type: ignore[no-untyped-call]  # mcap's public API, untyped
+        self._stream.close()
+        self._stream = None
+
+    def _file_size(self) -> int:
+        assert self._stream is not None
+        return self._stream.tell() + self._pending
+
+    def _split_due(self, t: int) -> bool:
+        if not self._file_count:
+            return False
+        if self.max_bag_size and self._file_size() >= self.max_bag_size:
+            return True
+        return bool(self.max_bag_duration_ns and t - self._file_t_min >= self.max_bag_duration_ns)
+
+    # -- topics --------------------------------------------------------------------------
+    def add_topic(self, name: str, msgtype: str, qos: Sequence[Qos] = (), type_hash: str | None = None) -> None:
+        """Declare a topic (its channel, and its type's schema if new); a topic declared
+        already keeps its first declaration."""
+        if self._writer is None:
+            raise BagError(f"bag '{self.path}' is closed")
+        if name in self._types:
+            return
+        self._types[name] = msgtype
+        self._qos[name] = list(qos)
+        self._hashes[name] = type_hash or self._hash(msgtype)
+        self.counts[name] = 0
+        self._register(name)
+
+    def _definition(self, msgtype: str) -> str:
+        text = self._schema_text.get(msgtype)
+        if text is None:
+            text = self._definitions.get(msgtype)
+            if not text:
+                try:
+                    text = full_text(msgtype)
+                except UnknownType:
+                    try:
+                        text = self._ts.generate_msgdef(msgtype, ros_version=2)[0]
+                    except KeyError as err:
+                        raise BagError(f"bag '{self.path}': no definition of {msgtype} (not installed on "
+                                       "the package path)") from err
+            self._schema_text[msgtype] = text
+        return text
+
+    def _register(self, name: str) -> None:
+        assert self._writer is not None
+        msgtype = self._types[name]
+        if msgtype not in self._schemas:
+            self._schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", self._definition(msgtype).encode())
+        self._channels[name] = self._writer.register_channel(
+            name, "cdr", self._schemas[msgtype],
+            {"offered_qos_profiles": profiles_yaml(self._qos[name]), "topic_type_hash": self._hashes[name]})
+
+    @property
+    def topics(self) -> dict[str, str]:
+        """Topic -> message type of every declared topic."""
+        return dict(self._types)
 
     @property
     def closed(self) -> bool:
@@ -177,11 +311,23 @@ class BagWriter:
             raise BagError(f"bag '{self.path}' is closed")
         t = int(stamp_ns)
         try:
-            self._writer.add_message(self._channels[topic], log_time=t, data=bytes(data), publish_time=t)
+            if self.split and self._split_due(t):
+                self._finish_file()
+                self._open_file()
+                self._last_flush = _clock()
+            assert self._writer is not None
+            payload = bytes(data)
+            self._writer.add_message(self._channels[topic], log_time=t, data=payload, publish_time=t)
         except OSError as err:
             raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
         self.counts[topic] += 1
+        self._file_count += 1
+        self._pending += len(payload) + _MESSAGE_OVERHEAD
         self._t_min, self._t_max = min(self._t_min, t), max(self._t_max, t)
+        self._file_t_min, self._file_t_max = min(self._file_t_min, t), max(self._file_t_max, t)
+        if self._pending >= CHUNK_SIZE:
+            self.flush()
+            return
         since = _clock() - self._last_flush
         if since > self.flush_interval and (topic == self.flush_after or self.flush_after is None
                                             or since > 2.0 * self.flush_interval):
@@ -194,6 +340,7 @@ class BagWriter:
                 self._writer.flush()  # type: ignore[no-untyped-call]  # mcap's public API, untyped
             except OSError as err:
                 raise BagError(f"cannot write to bag '{self.path}': {err.strerror or err}") from err
+            self._pending = 0
         self._last_flush = _clock()
 
     def _metadata(self) -> dict[str, Any]:
@@ -203,26 +350,29 @@ class BagWriter:
         return {
             "version": ROSBAG2_VERSION,
             "storage_identifier": "mcap",
-            "relative_file_paths": [self.mcap_path.name],
             "duration": {"nanoseconds": duration},
             "starting_time": {"nanoseconds_since_epoch": start},
             "message_count": count,
             "topics_with_message_count": [
                 {"topic_metadata": {"name": name, "type": msgtype, "serialization_format": "cdr",
-                                    "offered_qos_profiles": [],
-                                    "type_description_hash": self._hash(msgtype)},
+                                    "offered_qos_profiles": profiles_list(self._qos[name]),
+                                    "type_description_hash": self._hashes[name]},
                  "message_count": self.counts[name]}
                 for name, msgtype in self._types.items()],
             "compression_format": "",           # chunk compression is the storage's own
             "compression_mode": "",
-            "files": [{"path": self.mcap_path.name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "relative_file_paths": [f["path"] for f in self.files],
+            "files": list(self.files),
             "custom_data": self._info or None,
-            "ros_distro": "",
+            "ros_distro": ros_distro(),
         }
 
     def _hash(self, msgtype: str) -> str:
-        """RIHS01 of a type the project knows; "" for a foreign one (a repaired bag's)."""
+        """RIHS01 of the installed type; rosbags' for a type of the project not installed;
+        "" for a foreign one (a repaired bag's)."""
+        h = installed_hash(msgtype)
+        if h:
+            return h
         try:
             return str(self._ts.hash_rihs01(msgtype))
         except KeyError:
@@ -232,16 +382,9 @@ class BagWriter:
         """Finish the MCAP (summary, footer) and write metadata.yaml; idempotent."""
         if self._writer is None:
             return
-        writer, self._writer = self._writer, None
-        meta = {"rosbag2_bagfile_information": self._metadata()}
         try:
-            # as rosbag2's MCAP storage does: the bag's metadata also inside the file
-            writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-                meta["rosbag2_bagfile_information"], sort_keys=False)})
-            writer.finish()  # type: ignore[no-untyped-call]  # mcap's public API, untyped
-            assert self._stream is not None
-            self._stream.close()
-            self._stream = None
+            self._finish_file()
+            meta = {"rosbag2_bagfile_information": self._metadata()}
             tmp = self.path / "metadata.yaml.tmp"
             tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
             tmp.replace(self.path / "metadata.yaml")
@@ -285,8 +428,9 @@ def repair(path: str | Path, out: str | Path | None = None) -> tuple[Path, dict[
     -------
     tuple
         (new bag, messages per topic, why the old file ended: a read error, "complete" or "").
-        The new bag holds every message of the old one's complete chunks in time order,
-        their schemas, and the run description from ``custom_data.yaml``.
+        The new bag (one file) holds every message of the old one's complete chunks, of
+        every file of a split bag, in time order, their schemas, each channel's QoS profiles
+        and type hash, and the run description from ``custom_data.yaml``.
     """
     src = Path(path)
     dst = Path(out) if out is not None else src.with_name(src.name + "_repaired")
@@ -297,8 +441,11 @@ def repair(path: str | Path, out: str | Path | None = None) -> tuple[Path, dict[
     topics: dict[str, str] = {}
     for topic, msgtype, _, _ in msgs:
         topics.setdefault(topic, msgtype)
+    meta = state.channel_metadata
     with BagWriter(dst, topics, {str(k): str(v) for k, v in (info or {}).items()},
-                   definitions={t: d for t, d in state.schemas.items() if d}) as bag:
+                   definitions={t: d for t, d in state.schemas.items() if d},
+                   qos={t: parse_profiles(meta.get(t, {}).get("offered_qos_profiles")) for t in topics},
+                   type_hashes={t: meta.get(t, {}).get("topic_type_hash", "") for t in topics}) as bag:
         for topic, _, t, data in sorted(msgs, key=lambda m: m[2]):
             bag.write_cdr(topic, t, data)
         counts = dict(bag.counts)

@@ -4,19 +4,32 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+from feed_axis_sim.bag.qos import Qos, status_profile, stream_profile
+from feed_axis_sim.bag.selection import TopicSelection
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
 from feed_axis_sim.sim.machines import Machine, build_machine, topic_types
 from feed_axis_sim.sim.schedule import BatchResult, run_batch
 
-__all__ = ["simulate", "bag_topics"]
+__all__ = ["simulate", "bag_topics", "bag_qos"]
 
 
 def bag_topics(machine: Machine, namespace: str = "") -> dict[str, str]:
-    """Recorded topic name -> message type, for the topics the config records."""
+    """Recorded topic name -> message type, for the machine's streams the config records
+    (``recording.topics`` in their order, then those ``recording.regex`` matches; other
+    topics exist on a ROS graph only)."""
     ns = namespace.rstrip("/")
     types = topic_types(machine)
-    return {f"{ns}/{t}": types[t][0] for t in machine.cfg.recording.topics}
+    sel = TopicSelection.from_params(machine.cfg.recording, ns)
+    order = [t for t in machine.cfg.recording.topics if t in types] + list(types)
+    return {f"{ns}/{t}": types[t][0] for t in dict.fromkeys(order) if sel.selects(f"{ns}/{t}")}
+
+
+def bag_qos(topics: dict[str, str]) -> dict[str, list[Qos]]:
+    """The offered QoS profile of each of the suite's streams in lockstep, which a batch run
+    stands for (run_status transient local)."""
+    return {t: [status_profile() if t.rsplit("/", 1)[-1] == "run_status" else stream_profile("lockstep")]
+            for t in topics}
 
 
 def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: list[str] | None = None,
@@ -47,7 +60,9 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
         return run_batch(machine, progress=progress, keep=keep)
     topics = bag_topics(machine)
     info = run_info(cfg.machine, "batch", cfg.sections, to_plain(cfg.rates), command_line, cfg.source)
-    with BagWriter(record, topics, info, compression=cfg.recording.compression) as bag:
+    rec = cfg.recording
+    with BagWriter(record, topics, info, compression=rec.compression, qos=bag_qos(topics),
+                   max_bag_size=rec.max_bag_size, max_bag_duration=rec.max_bag_duration) as bag:
         recorded = {t.lstrip("/") for t in topics}
 
         def sink(topic: str, rec: Any) -> None:
