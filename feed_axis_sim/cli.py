@@ -300,7 +300,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from feed_axis_sim.launcher import ros_environment
     cmd = [sys.executable, "-m", "feed_axis_sim.nodes.bag_player", "--ros-args", "-p", f"bag:={args.bag}",
            "-p", f"rate:={args.rate!r}", "-p", f"clock:={'true' if args.clock else 'false'}",
-           "-p", f"wait:={args.wait!r}"]
+           "-p", f"wait:={args.wait!r}", "-p", f"linger:={args.linger!r}"]
     if args.topics:
         cmd += ["-p", "topics:=[" + ",".join(f"'{t}'" for t in args.topics) + "]"]
     if args.namespace:
@@ -412,6 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--namespace", help="namespace to play into")
     sp.add_argument("--wait", type=float, default=2.0,
                     help="seconds to wait for a subscriber on every played topic before playing (default 2)")
+    sp.add_argument("--linger", type=float, default=0.0,
+                    help="seconds the publishers stay after the last message: late-joining transient-local "
+                         "readers (run_status) still receive it (default 0)")
     sp.set_defaults(func=cmd_replay)
 
     sp = sub.add_parser("bag", help="bag tools: repair a recording whose writer was killed")

@@ -28,7 +28,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
 from feed_axis_sim.bag.errors import BagError
 
-__all__ = ["Qos", "INFINITE", "profile", "stream_profile", "status_profile", "profiles_yaml", "profiles_list",
+__all__ = ["Qos", "QosHistory", "INFINITE", "profile", "stream_profile", "status_profile", "profiles_yaml", "profiles_list",
            "parse_profiles", "playback_profile"]
 
 #: RMW_DURATION_INFINITE as rmw reports it (and rosbag2 records it): INT64_MAX ns

@@ -18,7 +18,7 @@ from feed_axis_sim.bag.typestore import BagTypes, typestore
 from feed_axis_sim.params import load_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "mcap_file", "mcap_files", "iter_bag", "iter_payloads", "bag_custom_data"]
+           "ReadState", "mcap_file", "mcap_files", "topic_qos", "iter_bag", "iter_payloads", "bag_custom_data"]
 
 
 @dataclass
@@ -211,6 +211,19 @@ def topic_types(path: str | Path) -> dict[str, str]:
         raise BagError(f"bag '{path}' does not exist")
     with AnyReader([Path(path)], default_typestore=typestore()) as reader:
         return {c.topic: c.msgtype for c in reader.connections}
+
+
+def topic_qos(path: str | Path) -> dict[str, list[Any]]:
+    """Topic -> the offered QoS profiles recorded for it (rosbags' ``Qos``; [] where none),
+    as rosbag2 reads them (metadata.yaml, else each MCAP channel's metadata)."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"bag '{path}' does not exist")
+    out: dict[str, list[Any]] = {}
+    with AnyReader([path], default_typestore=typestore()) as reader:
+        for c in reader.connections:
+            out.setdefault(c.topic, list(getattr(c.ext, "offered_qos_profiles", []) or []))
+    return out
 
 
 def iter_raw(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:

@@ -3,12 +3,17 @@
 Parameters (node-level): ``bag`` (the bag's folder), ``topics`` (names to play; default
 all), ``rate`` (playback speed factor, default 1), ``clock`` (also publish /clock from the
 recorded time), ``wait`` (seconds to wait for every played topic to have a subscriber
-before the first message, default 2). Messages go out as the recorded CDR bytes, at their recorded time offsets
-divided by ``rate`` (wall clock).
+before the first message, default 2), ``linger`` (seconds the publishers stay after the
+last message, so late-joining transient-local readers still receive what they keep,
+default 0). Messages go out as the recorded CDR bytes, at their recorded time offsets
+divided by ``rate`` (wall clock). Each topic is published with the QoS its publishers offered
+when it was recorded (:func:`feed_axis_sim.bag.qos.playback_profile`: reliability,
+durability, deadline and liveliness as recorded; so run_status is replayed transient local);
+a topic recorded without profiles, or with offers that disagree, goes out reliable and
+keep-all.
 """
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 from typing import Any
@@ -19,16 +24,19 @@ from rosgraph_msgs.msg import Clock
 
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.cdr import little_endian
-from feed_axis_sim.bag.reader import iter_raw, topic_types
-from feed_axis_sim.nodes.qos import stream_qos
+from feed_axis_sim.bag.qos import playback_profile
+from feed_axis_sim.bag.reader import iter_raw, topic_qos, topic_types
+from feed_axis_sim.nodes.interfaces import message_class
+from feed_axis_sim.nodes.qos import stream_qos, to_rclpy
 from feed_axis_sim.sim.timebase import seconds, split_ns
 
+__all__ = ["BagPlayer", "message_class", "playback_qos", "main"]
 
-def message_class(msgtype: str) -> type:
-    """The generated message class of ``pkg/msg/Name``."""
-    pkg, kind, name = msgtype.split("/")
-    cls: type = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    return cls
+
+def playback_qos(profiles: list[Any]) -> Any:
+    """The rclpy profile a topic recorded with ``profiles`` is replayed with."""
+    p = playback_profile(profiles)
+    return to_rclpy(p) if p is not None else stream_qos("lockstep")
 
 
 class BagPlayer(Node):
@@ -40,16 +48,19 @@ class BagPlayer(Node):
         self.rate = float(self.declare_parameter("rate", 1.0).value)
         self.with_clock = bool(self.declare_parameter("clock", False).value)
         self.wait = float(self.declare_parameter("wait", 2.0).value)
+        self.linger = float(self.declare_parameter("linger", 0.0).value)
         if not self.bag:
             raise BagError("bag_player needs the parameter 'bag' (the bag's folder)")
         if self.rate <= 0:
             raise BagError(f"parameter 'rate' must be > 0, got {self.rate}")
-        if self.wait < 0:
-            raise BagError(f"parameter 'wait' must be >= 0 s, got {self.wait}")
+        if self.wait < 0 or self.linger < 0:
+            raise BagError(f"parameters 'wait' and 'linger' must be >= 0 s, got {self.wait}, {self.linger}")
         types = topic_types(self.bag)
         self.topics: list[str] = [t for t in types if not [x for x in topics if x] or t in topics]
-        self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, stream_qos("lockstep"))
-                     for t in self.topics}
+        recorded = topic_qos(self.bag)
+        self.qos = {t: playback_qos(recorded.get(t, [])) for t in self.topics}
+        self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, self.qos[t])
+                                     for t in self.topics}
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.with_clock else None
         self.finished = False
         self.count = 0
@@ -94,6 +105,9 @@ def main(args: list[str] | None = None) -> int:
         node.get_logger().info(f"played {n} messages from {node.bag}")
         for p in node.pubs.values():
             p.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        end = time.monotonic() + node.linger
+        while time.monotonic() < end:       # transient local: late readers get the kept samples
+            rclpy.spin_once(node, timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
         node.destroy_node()
         return 0
     except BagError as err:

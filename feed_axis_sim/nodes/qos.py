@@ -10,7 +10,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from feed_axis_sim.bag.qos import INFINITE, Qos, status_profile, stream_profile
 from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-__all__ = ["RECORDER_DEPTH", "stream_qos", "status_qos", "to_rclpy", "from_rclpy", "offered"]
+__all__ = ["RECORDER_DEPTH", "stream_qos", "status_qos", "to_rclpy", "from_rclpy", "offered", "adapted_request"]
 
 
 #: realtime: samples a recording reader queues while its executor is busy elsewhere (a
@@ -75,3 +75,14 @@ def offered(node: Any, topic: str) -> tuple[list[Qos], str, list[str]]:
     infos = node.get_publishers_info_by_topic(topic)
     hashes = [str(i.topic_type_hash) for i in infos if str(i.topic_type_hash).startswith("RIHS")]
     return [from_rclpy(i.qos_profile) for i in infos], (hashes[0] if hashes else ""), [i.topic_type for i in infos]
+
+
+def adapted_request(profiles: list[Qos], depth: int = RECORDER_DEPTH) -> QoSProfile:
+    """A recording subscription that matches every offer (rosbag2's
+    ``adapt_request_to_offers``): reliable when every publisher is, transient local when
+    every publisher is, else best effort / volatile; keep-last ``depth``."""
+    reliable = bool(profiles) and all(p.reliability == QosReliability.RELIABLE for p in profiles)
+    latched = bool(profiles) and all(p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)

@@ -17,17 +17,23 @@ import time
 from pathlib import Path
 from typing import Any
 
-import feed_axis_msgs.msg as fam
-
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.bag.msgdefs import UnknownType, full_text
+from feed_axis_sim.bag.qos import QosHistory, status_profile, stream_profile
+from feed_axis_sim.bag.selection import TopicSelection
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
+from feed_axis_sim.nodes.interfaces import message_class
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import SuiteNode
-from feed_axis_sim.nodes.qos import RECORDER_DEPTH, status_qos, stream_qos
+from feed_axis_sim.nodes.qos import RECORDER_DEPTH, adapted_request, offered, status_qos, stream_qos
 from feed_axis_sim.params import to_plain
 from feed_axis_sim.sim.machines import topic_types
+
+
+#: messages of other topics held before the first stream message (then logged at its stamp)
+EARLY_LIMIT = 10000
 
 
 def bag_path(record_dir: str, run_name: str, machine: str) -> Path:
@@ -44,24 +50,32 @@ def bag_path(record_dir: str, run_name: str, machine: str) -> Path:
 
 
 class Recorder(SuiteNode):
+    """The run's recorder: the suite's streams, and any topic of the graph that
+    ``recording.topics`` names or ``recording.regex`` matches (see the module's doc)."""
+
     def __init__(self) -> None:
         super().__init__("recorder")
+        rec = self.cfg.recording
         record_dir = str(self.suite["record_dir"]) or "bags"
         self.path = bag_path(record_dir, str(self.suite["run_name"]), self.cfg.machine)
         ns = self.get_namespace().rstrip("/")
-        topics = {t: f"{ns}/{t}" for t in self.cfg.recording.topics}
+        self.selection = TopicSelection.from_params(rec, ns)
         info = run_info(self.cfg.machine, self.mode, self.cfg.sections, to_plain(self.rates),
                         sys.argv, self.cfg.source)
         types = topic_types(self.machine)
+        #: the suite's streams by absolute name: (relative name, message type)
+        self.streams = {f"{ns}/{t}": (t, types[t][0]) for t in types}
         self.bag: BagWriter | None = None
         self.expected: dict[str, int] = {}
         self.refused: dict[str, int] = {}     # per topic: payloads in an encapsulation not read
+        self.skipped: dict[str, str] = {}     # topic -> why it is not recorded (named once)
+        self.recorded: dict[str, str] = {}    # topic -> message type, subscribed
         try:
             check_record_dir(record_dir)
             # refuses a bag that exists already before it creates anything
-            self.bag = BagWriter(self.path, {topics[t]: types[t][0] for t in topics}, info,
-                                 compression=self.cfg.recording.compression,
-                                 flush_after=topics.get("command"))
+            self.bag = BagWriter(self.path, {}, info, compression=rec.compression,
+                                 flush_after=f"{ns}/command", max_bag_size=rec.max_bag_size,
+                                 max_bag_duration=rec.max_bag_duration)
         except BagError as err:
             # one line and the bag code; run_node sees the node finished and ends it
             self.get_logger().error(str(err))
@@ -69,40 +83,129 @@ class Recorder(SuiteNode):
             return
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
+        named_streams = [t for t in rec.topics if t in types and self.selection.selects(f"{ns}/{t}")]
         # duration x rate per stream; run_status is not a stream
-        self.expected = {topics[t]: -(-self.n_ticks // d.get(t, 1))
-                         for t in topics if t != "run_status"}
+        self.expected = {f"{ns}/{t}": -(-self.n_ticks // d.get(t, 1)) for t in named_streams if t != "run_status"}
         self._last_total, self._last_progress = -1, 0.0
-        self.subs = []
-        for t, name in topics.items():
-            msg_cls = getattr(fam, types[t][0].rsplit("/", 1)[-1])
+        self.subs: list[Any] = []
+        self._pending: set[str] = set()       # streams whose channel comes with their first message
+        #: the run's time as recorded: the newest stream stamp, the log time of every other
+        #: topic's message (one timebase in the bag, simulated in lockstep)
+        self._run_time: int | None = None
+        self._early: list[tuple[str, bytes]] = []
+        # the suite's named streams at once (the plant waits for their readers); their
+        # channels are declared at the first message, with the offers the graph then shows
+        for t in named_streams:
+            name = f"{ns}/{t}"
             qos = status_qos() if t == "run_status" else stream_qos(self.mode, RECORDER_DEPTH)
-            self.subs.append(self.create_subscription(
-                msg_cls, t, lambda data, name=name: self.on_message(name, data), qos, raw=True))
+            self._subscribe(name, types[t][0], qos, declare=False)
         self.follow_run_status()
         self.announce_ready_when([], self.subs)
         self.watch_lockstep_progress("message on the suite's topics")
         self.create_timer(0.02, self.check_end)
+        # ros2 bag record polls the graph: topics appearing later are picked up
+        self.discover()
+        self.create_timer(rec.polling_interval, self.discover)
+
+    def _subscribe(self, name: str, msgtype: str, qos: Any, declare: bool) -> None:
+        """A raw subscription on ``name``; with ``declare`` its channel now (a discovered
+        topic: its publishers are known), else at its first message."""
+        msg_cls = message_class(msgtype)
+        self.recorded[name] = msgtype
+        if declare:
+            self._declare(name)
+        else:
+            self._pending.add(name)
+        self.subs.append(self.create_subscription(
+            msg_cls, name, lambda data, name=name: self.on_message(name, data), qos, raw=True))
+
+    def _declare(self, name: str) -> None:
+        """The topic's channel, with its publishers' offered profiles and type hash.
+
+        DDS discovery does not carry a writer's history (rmw reports ``unknown``, depth 0);
+        for the suite's own streams the recorder knows it (:mod:`feed_axis_sim.bag.qos`)
+        and records it where the offer is the suite's; other topics keep ``unknown``, as
+        rosbag2 records them.
+        """
+        assert self.bag is not None
+        profiles, type_hash, _ = offered(self, name)
+        if name in self.streams:
+            rel = self.streams[name][0]
+            own = status_profile() if rel == "run_status" else stream_profile(self.mode)
+            profiles = [p._replace(history=own.history, depth=own.depth)
+                        if p.history == QosHistory.UNKNOWN and (p.reliability, p.durability)
+                        == (own.reliability, own.durability) else p for p in profiles]
+        self.bag.add_topic(name, self.recorded[name], profiles, type_hash or None)
+
+    def skip(self, topic: str, why: str) -> None:
+        """Name a topic that is not recorded, once (log and /diagnostics)."""
+        if topic not in self.skipped:
+            self.skipped[topic] = why
+            self.warn_once(f"skip:{topic}", f"not recording '{topic}': {why}")
+
+    def discover(self) -> None:
+        """Subscribe to every selected topic the graph shows with a publisher."""
+        if self.bag is None or self.bag.closed:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self.recorded or name in self.skipped or not self.selection.selects(name):
+                continue
+            if name in self.streams:
+                rel, msgtype = self.streams[name]
+                if rel in self.cfg.recording.topics:
+                    continue            # subscribed at start
+            profiles, _, _ = offered(self, name)
+            if not profiles:
+                continue                # no publisher yet (ros2 bag record waits for one too)
+            if len(types) != 1:
+                self.skip(name, f"it carries several types ({', '.join(types)})")
+                continue
+            msgtype = types[0]
+            try:
+                full_text(msgtype)      # the schema: the .msg and what it uses, installed
+                message_class(msgtype)
+            except (UnknownType, ImportError, AttributeError, ValueError) as err:
+                self.skip(name, f"type {msgtype} is not installed on the package path ({err})")
+                continue
+            self._subscribe(name, msgtype, adapted_request(profiles), declare=True)
+            self.get_logger().info(f"recording '{name}' ({msgtype})")
 
     def on_message(self, topic: str, data: bytes) -> None:
         self.progressed()
-        if self.bag is None or self.bag.closed:       # late samples after the end
+        bag = self.bag
+        if bag is None or bag.closed:       # late samples after the end
             return
-        try:
-            stamp = header_stamp_ns(data, topic)
-        except CdrError as err:
-            # stored without a readable stamp it would misplace the message in time: refused, counted
-            if topic not in self.refused:
-                self.get_logger().error(f"{err}; such messages are not recorded")
-            self.refused[topic] = self.refused.get(topic, 0) + 1
+        if topic in self.streams:
+            try:
+                stamp = header_stamp_ns(data, topic)
+            except CdrError as err:
+                # stored without a readable stamp it would misplace the message in time: refused, counted
+                if topic not in self.refused:
+                    self.get_logger().error(f"{err}; such messages are not recorded")
+                self.refused[topic] = self.refused.get(topic, 0) + 1
+                return
+            self._run_time = max(self._run_time or stamp, stamp)
+        elif self._run_time is None:
+            # another topic before the first stream message: held until the run's time is known
+            if len(self._early) < EARLY_LIMIT:
+                self._early.append((topic, bytes(data)))
             return
-        self.bag.write_cdr(topic, stamp, data)
+        else:
+            stamp = self._run_time
+        if topic in self._pending:
+            self._declare(topic)
+            self._pending.discard(topic)
+        bag.write_cdr(topic, stamp, data)
+        if self._early:
+            early, self._early = self._early, []
+            for t, d in early:
+                self.on_message(t, d)
 
     def check_end(self) -> None:
         bag = self.bag
         if self._run_end is None or self.finished or bag is None:
             return
-        complete = all(bag.counts[t] >= n for t, n in self.expected.items())
+        complete = all(bag.counts.get(t, 0) >= n for t, n in self.expected.items())
         total = sum(bag.counts.values())
         now = time.monotonic()
         if total != self._last_total:        # still receiving: DDS repairs lost samples late
@@ -113,9 +216,10 @@ class Recorder(SuiteNode):
         # lockstep: wait while messages still arrive, give up after 5 s without any
         stalled = now - max(self._last_progress, self._run_end) > 5.0
         if complete or self.mode == "realtime" or stalled or waited > 120.0:
-            bag.close()
+            self.close_outputs()
             if self.mode == "lockstep" and not complete:
-                missing = {t: n - bag.counts[t] for t, n in self.expected.items() if bag.counts[t] < n}
+                missing = {t: n - bag.counts.get(t, 0) for t, n in self.expected.items()
+                           if bag.counts.get(t, 0) < n}
                 self.get_logger().error(f"bag {self.path} is missing messages: {missing}")
                 self.finish(exit_codes.BAG)
             else:
@@ -132,9 +236,19 @@ class Recorder(SuiteNode):
         out["lost"] = {t: max(0, n - counts.get(t, 0)) for t, n in self.expected.items()}
         if self.refused:
             out["refused"] = dict(self.refused)
+        if self.skipped:
+            out["skipped"] = dict(self.skipped)
+        if self.bag is not None:
+            out["files"] = [f["path"] for f in self.bag.files] or [self.bag.mcap_path.name]
         return out
 
     def close_outputs(self) -> None:
+        if self.bag is not None and not self.bag.closed and self._early:
+            # no stream message came at all: the others at the recorder's clock
+            self._run_time = self.get_clock().now().nanoseconds
+            early, self._early = self._early, []
+            for t, d in early:
+                self.on_message(t, d)
         if self.bag is not None:      # None: refused at start-up, nothing was written
             self.bag.close()          # SIGINT or an error: what was written stays readable
 
