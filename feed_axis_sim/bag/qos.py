@@ -62,7 +62,7 @@ def status_profile() -> Qos:
 
 def profiles_list(profiles: Sequence[Qos]) -> list[dict[str, Any]]:
     """metadata.yaml's form (version 9): a list of mappings."""
-    return dump_qos_v9(list(profiles))
+    return [dict(d) for d in dump_qos_v9(list(profiles))]
 
 
 def profiles_yaml(profiles: Sequence[Qos]) -> str:

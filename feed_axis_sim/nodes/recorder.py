@@ -1,9 +1,22 @@
-"""recorder: writes every topic of the run to ``<record_dir>/<run_name>/`` (rosbag2 layout, MCAP).
+"""recorder: writes the run's topics to ``<record_dir>/<run_name>/`` (rosbag2 layout, MCAP).
 
-Subscriptions take the CDR bytes as they arrive (``raw=True``) and the bag stores them
-unchanged; the log time of a message is its header stamp (simulated time in lockstep), read
-in the byte order its encapsulation header names (:mod:`feed_axis_sim.bag.cdr`); a payload
-in another representation than CDR_LE / CDR_BE is logged once per topic and not recorded.
+What it records follows ``ros2 bag record`` (``recording.topics``, ``recording.regex``,
+``recording.exclude_regex``; :class:`feed_axis_sim.bag.selection.TopicSelection`): the
+suite's streams it names are subscribed at start (the plant waits for their readers); every
+other selected topic once the graph, polled every ``recording.polling_interval``, shows a
+publisher for it, with a QoS that matches every offer (rosbag2's ``adapt_request_to_offers``).
+A topic's type must be installed on the package path (its ``.msg`` and Python module); one
+that is not is named once (log, /diagnostics, the node report's ``skipped``) and not
+recorded. Subscriptions take the CDR bytes as they arrive (``raw=True``) and the bag stores
+them unchanged, each channel with its publishers' offered QoS profiles and type hash as the
+graph reports them (the history of the suite's own streams as the suite declares it: DDS
+does not carry it). The log time of a stream message is its header stamp (simulated time in
+lockstep), read in the byte order its encapsulation header names
+(:mod:`feed_axis_sim.bag.cdr`); a payload in another representation than CDR_LE / CDR_BE
+is logged once per topic and not recorded. Other topics are logged at the run's time as
+recorded when they arrive (the newest stream stamp), so the bag keeps one timebase; those
+arriving before the first stream message wait for it. ``recording.max_bag_size`` /
+``max_bag_duration`` split the bag (:class:`feed_axis_sim.bag.writer.BagWriter`).
 The run's parameters, machine, clock mode, rates, version and command line go into the
 bag's metadata. In lockstep the recorder ends once the plant reports DONE and every stream
 holds duration x rate messages; in realtime shortly after DONE. A bag that exists already
@@ -15,7 +28,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
@@ -103,9 +116,13 @@ class Recorder(SuiteNode):
         self.announce_ready_when([], self.subs)
         self.watch_lockstep_progress("message on the suite's topics")
         self.create_timer(0.02, self.check_end)
-        # ros2 bag record polls the graph: topics appearing later are picked up
+        #: called with (topic, log time [ns], CDR bytes) after each recorded message: a stream
+        #: derived from the recorded ones (declared with ``bag.add_topic``) is written from here
+        self.derived: list[Callable[[str, int, bytes], None]] = []
+        # ros2 bag record polls the graph: topics appearing later are picked up (only while
+        # a named topic is missing, or for the whole run with a regex)
+        self._poll = self.create_timer(rec.polling_interval, self.discover)
         self.discover()
-        self.create_timer(rec.polling_interval, self.discover)
 
     def _subscribe(self, name: str, msgtype: str, qos: Any, declare: bool) -> None:
         """A raw subscription on ``name``; with ``declare`` its channel now (a discovered
@@ -169,6 +186,9 @@ class Recorder(SuiteNode):
                 continue
             self._subscribe(name, msgtype, adapted_request(profiles), declare=True)
             self.get_logger().info(f"recording '{name}' ({msgtype})")
+        if not self.selection.open_ended and all(n in self.recorded or n in self.skipped
+                                                 for n in self.selection.names if self.selection.selects(n)):
+            self._poll.cancel()         # every named topic found: nothing left to look for
 
     def on_message(self, topic: str, data: bytes) -> None:
         self.progressed()
@@ -196,6 +216,8 @@ class Recorder(SuiteNode):
             self._declare(topic)
             self._pending.discard(topic)
         bag.write_cdr(topic, stamp, data)
+        for derive in self.derived:
+            derive(topic, stamp, data)
         if self._early:
             early, self._early = self._early, []
             for t, d in early:
