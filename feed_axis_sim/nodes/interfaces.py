@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import importlib
 
+from feed_axis_sim.bag.typestore import current_type
+
 __all__ = ["message_class"]
 
 
 def message_class(msgtype: str) -> type:
-    """The generated message class of ``pkg/msg/Name``.
+    """The generated message class of ``pkg/msg/Name`` (an older bag's name of the suite's
+    own interfaces mapped to the installed one, :func:`~feed_axis_sim.bag.typestore.current_type`).
 
     Raises
     ------
@@ -16,7 +19,7 @@ def message_class(msgtype: str) -> type:
     ImportError, AttributeError
         The package's Python module, or the type in it, is not installed.
     """
-    parts = msgtype.split("/")
+    parts = current_type(msgtype).split("/")
     if len(parts) != 3 or not all(parts):
         raise ValueError(f"'{msgtype}' is not a message type name (pkg/msg/Type)")
     pkg, kind, name = parts

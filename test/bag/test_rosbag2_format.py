@@ -141,8 +141,12 @@ def test_topics_declared_while_writing_get_their_channel_in_every_file(tmp_path)
                 w.write_cdr("/pose", k * 1_000_000, ts.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
     files = sorted((tmp_path / "b").glob("*.mcap"))
     assert len(files) == 3
-    from mcap_ros2.reader import read_ros2_messages
-    xs = [m.ros_msg.pose.position.x for f in files for m in read_ros2_messages(str(f))]
+    from mcap_ros2.decoder import DecoderFactory
+    xs = []
+    for f in files:                             # each file alone, by mcap's ROS 2 decoder
+        with open(f, "rb") as fh:
+            xs += [m.pose.position.x for _, _, _, m in
+                   make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
     assert xs == [float(k) for k in range(5, 30)]
     for f in files:
         with open(f, "rb") as fh:

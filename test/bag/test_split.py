@@ -15,13 +15,14 @@ from mcap_ros2.decoder import DecoderFactory
 from feed_axis_sim.analysis.analyzer import analyze_run
 from feed_axis_sim.analysis.compare import compare
 from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw, mcap_files, read_run
+from feed_axis_sim.bag.typestore import MSG_PACKAGE
 from feed_axis_sim.bag.writer import BagWriter, repair
 from feed_axis_sim.params import load_run_config
 from feed_axis_sim.sim.batch import simulate
 from feed_axis_sim.sim.records import StateSample
 
 ROOT = Path(__file__).resolve().parents[2]
-STATE = "feed_axis_msgs/msg/PlantState"
+STATE = f"{MSG_PACKAGE}/msg/PlantState"
 
 
 def _state(k: int) -> StateSample:

@@ -11,6 +11,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -27,10 +28,13 @@ def recorded(tmp_path_factory):
     """A lockstep servo run recorded with /pose (a type foreign to the suite, from a test
     publisher, by name), /joint_states and /diagnostics (by regex), split every 0.2 s."""
     import rclpy
-    from geometry_msgs.msg import PoseStamped
     from rclpy.qos import DurabilityPolicy, QoSProfile
 
+    from feed_axis_sim.nodes.interfaces import message_class
     from feed_axis_sim.nodes.qos import from_rclpy
+    # found as the recorder finds a type (the package's Python module); geometry_msgs is
+    # installed with the ROS wheels (scripts/requirements.txt)
+    PoseStamped = message_class("geometry_msgs/msg/PoseStamped")
     out = tmp_path_factory.mktemp("any")
     rclpy.init()
     try:
@@ -46,7 +50,7 @@ def recorded(tmp_path_factory):
         k = 0
         deadline = time.monotonic() + HANG_S
         while proc.poll() is None and time.monotonic() < deadline:
-            msg = PoseStamped()
+            msg: Any = PoseStamped()
             msg.header.frame_id = "probe"
             msg.pose.position.x = float(k)
             msg.pose.orientation.w = 1.0
@@ -151,7 +155,7 @@ def test_a_split_recording_loses_no_message(recorded):
 
 def test_the_bag_player_replays_run_status_transient_local_to_a_late_reader(recorded):
     import rclpy
-    from feed_axis_msgs.msg import RunStatus
+    from feed_axis_sim.msg import RunStatus
 
     from feed_axis_sim.bag.reader import read_run
     from feed_axis_sim.nodes.qos import status_qos
