@@ -9,7 +9,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["TopicSelection", "resolve"]
+__all__ = ["TopicSelection", "resolve", "records_at_start"]
 
 
 def resolve(name: str, namespace: str) -> str:
@@ -59,3 +59,10 @@ class TopicSelection:
     def open_ended(self) -> bool:
         """Topics beyond the named ones may appear (the graph is watched for the whole run)."""
         return bool(self.regex)
+
+
+def records_at_start(recording: Any, topic: str, namespace: str) -> bool:
+    """The recorder subscribes to the suite's stream ``topic`` (relative) at start: named in
+    ``recording.topics`` and not excluded (its writer waits for that reader)."""
+    return topic in recording.topics and TopicSelection.from_params(recording, namespace).selects(
+        resolve(topic, namespace))

@@ -35,7 +35,7 @@ from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.msgdefs import UnknownType, full_text
 from feed_axis_sim.bag.qos import QosHistory, status_profile, stream_profile
-from feed_axis_sim.bag.selection import TopicSelection
+from feed_axis_sim.bag.selection import TopicSelection, records_at_start
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.interfaces import message_class
 from feed_axis_sim.nodes.run import run_node
@@ -96,7 +96,7 @@ class Recorder(SuiteNode):
             return
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
-        named_streams = [t for t in rec.topics if t in types and self.selection.selects(f"{ns}/{t}")]
+        named_streams = [t for t in rec.topics if t in types and records_at_start(rec, t, ns)]
         # duration x rate per stream; run_status is not a stream
         self.expected = {f"{ns}/{t}": -(-self.n_ticks // d.get(t, 1)) for t in named_streams if t != "run_status"}
         self._last_total, self._last_progress = -1, 0.0
@@ -164,13 +164,12 @@ class Recorder(SuiteNode):
         """Subscribe to every selected topic the graph shows with a publisher."""
         if self.bag is None or self.bag.closed:
             return
+        ns = self.get_namespace().rstrip("/")
         for name, types in self.get_topic_names_and_types():
             if name in self.recorded or name in self.skipped or not self.selection.selects(name):
                 continue
-            if name in self.streams:
-                rel, msgtype = self.streams[name]
-                if rel in self.cfg.recording.topics:
-                    continue            # subscribed at start
+            if name in self.streams and records_at_start(self.cfg.recording, self.streams[name][0], ns):
+                continue                # subscribed at start
             profiles, _, _ = offered(self, name)
             if not profiles:
                 continue                # no publisher yet (ros2 bag record waits for one too)

@@ -18,6 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
+from feed_axis_sim.bag.selection import records_at_start
 from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER, awaits_publisher, run_peers
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
@@ -158,7 +159,8 @@ class SuiteNode(SuiteParameters):
     def expected_subscribers(self, topic: str) -> int:
         """Subscribers a writer of ``topic`` waits for: the graph's consumers, and the recorder
         when one is on the graph and records the topic."""
-        recorded = topic in self.cfg.recording.topics and (self.suite["record"] or self.recorder_present())
+        recorded = records_at_start(self.cfg.recording, topic, self.get_namespace()) and \
+            (self.suite["record"] or self.recorder_present())
         return len(CONSUMERS.get(topic, ())) + recorded
 
     def announce_ready_when(self, pubs: list[tuple[Any, str]], subs: list[Any]) -> None:
