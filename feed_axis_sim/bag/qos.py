@@ -28,7 +28,7 @@ from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
 from feed_axis_sim.bag.errors import BagError
 
-__all__ = ["Qos", "QosHistory", "INFINITE", "profile", "stream_profile", "status_profile", "profiles_yaml", "profiles_list",
+__all__ = ["Qos", "QosHistory", "INFINITE", "profile", "stream_profile", "status_profile", "derived_profile", "profiles_yaml", "profiles_list",
            "parse_profiles", "playback_profile"]
 
 #: RMW_DURATION_INFINITE as rmw reports it (and rosbag2 records it): INT64_MAX ns
@@ -58,6 +58,19 @@ def stream_profile(mode: str, depth: int = DEFAULT_DEPTH) -> Qos:
 def status_profile() -> Qos:
     """run_status: reliable, transient local, keep-all (a late reader gets every status)."""
     return profile("keep_all", 0, "reliable", "transient_local")
+
+
+def derived_profile(topic: str) -> Qos:
+    """The profile a topic the bag layer derives (:mod:`feed_axis_sim.bag.scene`) is recorded
+    with: what its live publishers offer, robot_state_publisher's ``robot_description`` and
+    ``tf_static`` (reliable, transient local, keep-last 1) and tf2's ``tf`` broadcaster
+    (reliable, volatile, keep-last 100); a stream's otherwise."""
+    base = topic.rstrip("/").rsplit("/", 1)[-1]
+    if base in ("robot_description", "tf_static"):
+        return profile("keep_last", 1, "reliable", "transient_local")
+    if base == "tf":
+        return profile("keep_last", 100, "reliable", "volatile")
+    return stream_profile("lockstep")
 
 
 def profiles_list(profiles: Sequence[Qos]) -> list[dict[str, Any]]:

@@ -39,6 +39,14 @@ def playback_qos(profiles: list[Any]) -> Any:
     return to_rclpy(p) if p is not None else stream_qos("lockstep")
 
 
+def _importable(msgtype: str) -> bool:
+    try:
+        message_class(msgtype)
+    except (ImportError, AttributeError, ValueError):
+        return False
+    return True
+
+
 class BagPlayer(Node):
     def __init__(self) -> None:
         super().__init__("bag_player")
@@ -56,7 +64,16 @@ class BagPlayer(Node):
         if self.wait < 0 or self.linger < 0:
             raise BagError(f"parameters 'wait' and 'linger' must be >= 0 s, got {self.wait}, {self.linger}")
         types = topic_types(self.bag)
-        self.topics: list[str] = [t for t in types if not [x for x in topics if x] or t in topics]
+        named = [x for x in topics if x]
+        self.topics: list[str] = [t for t in types if not named or t in topics]
+        if not named:
+            # every topic by default, but those whose message package is not installed here
+            # (tf2_msgs of a bag's tf: :mod:`feed_axis_sim.bag.scene`), named once
+            missing = [t for t in self.topics if not _importable(types[t])]
+            if missing:
+                self.get_logger().warning("not played (message package not installed): " + ", ".join(
+                    f"{t} ({types[t]})" for t in missing))
+            self.topics = [t for t in self.topics if t not in missing]
         recorded = topic_qos(self.bag)
         self.qos = {t: playback_qos(recorded.get(t, [])) for t in self.topics}
         self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, self.qos[t])

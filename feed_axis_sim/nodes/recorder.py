@@ -34,7 +34,8 @@ from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.msgdefs import UnknownType, full_text
-from feed_axis_sim.bag.qos import QosHistory, status_profile, stream_profile
+from feed_axis_sim.bag.qos import QosHistory, derived_profile, status_profile, stream_profile
+from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
 from feed_axis_sim.bag.selection import TopicSelection, records_at_start
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.interfaces import message_class
@@ -79,6 +80,7 @@ class Recorder(SuiteNode):
         #: the suite's streams by absolute name: (relative name, message type)
         self.streams = {f"{ns}/{t}": (t, types[t][0]) for t in types}
         self.bag: BagWriter | None = None
+        self.scene: SceneWriter | None = None
         self.expected: dict[str, int] = {}
         self.refused: dict[str, int] = {}     # per topic: payloads in an encapsulation not read
         self.skipped: dict[str, str] = {}     # topic -> why it is not recorded (named once)
@@ -97,6 +99,19 @@ class Recorder(SuiteNode):
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
         named_streams = [t for t in rec.topics if t in types and records_at_start(rec, t, ns)]
+        #: called with (topic, log time [ns], CDR bytes) after each recorded message: a stream
+        #: derived from the recorded ones (declared with ``bag.add_topic``) is written from here
+        self.derived: list[Callable[[str, int, bytes], None]] = []
+        # the scene (robot_description, tf_static, tf) computed from the recorded states and
+        # deviations (feed_axis_sim/bag/scene.py): a 3D view plays the bag without tf2_msgs
+        frames, why = run_scene(self.cfg) if "state" in named_streams else (None, "")
+        if why:
+            self.get_logger().warning(why)
+        if frames is not None:
+            for name, msgtype in scene_topics(ns).items():
+                self.bag.add_topic(name, msgtype, [derived_profile(name)])
+            self.scene = SceneWriter(frames, self.bag.write_cdr, ns)
+            self.derived.append(self.scene.record_cdr)
         # duration x rate per stream; run_status is not a stream
         self.expected = {f"{ns}/{t}": -(-self.n_ticks // d.get(t, 1)) for t in named_streams if t != "run_status"}
         self._last_total, self._last_progress = -1, 0.0
@@ -116,9 +131,6 @@ class Recorder(SuiteNode):
         self.announce_ready_when([], self.subs)
         self.watch_lockstep_progress("message on the suite's topics")
         self.create_timer(0.02, self.check_end)
-        #: called with (topic, log time [ns], CDR bytes) after each recorded message: a stream
-        #: derived from the recorded ones (declared with ``bag.add_topic``) is written from here
-        self.derived: list[Callable[[str, int, bytes], None]] = []
         # ros2 bag record polls the graph: topics appearing later are picked up (only while
         # a named topic is missing, or for the whole run with a regex)
         self._poll = self.create_timer(rec.polling_interval, self.discover)
@@ -166,7 +178,8 @@ class Recorder(SuiteNode):
             return
         ns = self.get_namespace().rstrip("/")
         for name, types in self.get_topic_names_and_types():
-            if name in self.recorded or name in self.skipped or not self.selection.selects(name):
+            if name in self.recorded or name in self.skipped or not self.selection.selects(name) \
+                    or name in self.bag.topics:     # a topic the recorder derives (the scene's tf)
                 continue
             if name in self.streams and records_at_start(self.cfg.recording, self.streams[name][0], ns):
                 continue                # subscribed at start

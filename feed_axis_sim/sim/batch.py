@@ -4,7 +4,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-from feed_axis_sim.bag.qos import Qos, status_profile, stream_profile
+from feed_axis_sim.bag.qos import Qos, derived_profile, status_profile, stream_profile
+from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
 from feed_axis_sim.bag.selection import TopicSelection
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
@@ -59,13 +60,20 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
     if record is None:
         return run_batch(machine, progress=progress, keep=keep)
     topics = bag_topics(machine)
+    recorded = {t.lstrip("/") for t in topics}
+    # the scene (robot_description, tf_static, tf) from the recorded states and deviations
+    frames, _ = run_scene(cfg) if "state" in recorded else (None, "")
     info = run_info(cfg.machine, "batch", cfg.sections, to_plain(cfg.rates), command_line, cfg.source)
     rec = cfg.recording
-    with BagWriter(record, topics, info, compression=rec.compression, qos=bag_qos(topics),
+    scene_t = scene_topics() if frames else {}
+    with BagWriter(record, {**topics, **scene_t}, info, compression=rec.compression,
+                   qos={**bag_qos(topics), **{t: [derived_profile(t)] for t in scene_t}},
                    max_bag_size=rec.max_bag_size, max_bag_duration=rec.max_bag_duration) as bag:
-        recorded = {t.lstrip("/") for t in topics}
+        scene = SceneWriter(frames, bag.write_cdr) if frames else None
 
         def sink(topic: str, rec: Any) -> None:
             if topic in recorded:
                 bag.write_record("/" + topic, rec)
+                if scene is not None:
+                    scene.record(topic, rec)
         return run_batch(machine, sink=sink, progress=progress, keep=keep)
