@@ -16,7 +16,7 @@ from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.typesys import get_types_from_msg
 
 from feed_axis_sim.bag.msgdefs import DELIMITER, UnknownType, full_text, installed_hash, msg_file
-from feed_axis_sim.bag.qos import (INFINITE, parse_profiles, playback_profile, profile, profiles_yaml,
+from feed_axis_sim.bag.qos import (INFINITE, derived_profile, parse_profiles, playback_profile, profile, profiles_yaml,
                                    status_profile, stream_profile)
 from feed_axis_sim.bag.typestore import MSG_PACKAGE, typestore
 from feed_axis_sim.bag.writer import BagWriter, ros_distro
@@ -108,20 +108,29 @@ def test_a_batch_bag_carries_qos_hash_and_commented_schemas_as_rosbag2_and_foxgl
     with open(tmp_path / "b" / "b.mcap", "rb") as fh:
         summary = make_reader(fh).get_summary()
     assert summary is not None
+    assert {"/state", "/setpoint", "/command", "/tcp_deviation"} <= {c.topic for c in summary.channels.values()}
     for ch in summary.channels.values():
         schema = summary.schemas[ch.schema_id]
-        want = own.get(ch.topic, stream_profile("lockstep"))
+        # the streams as the suite's lockstep publishers offer them, the derived scene topics
+        # as their live publishers do (robot_description and tf_static latched)
+        want = own.get(ch.topic, derived_profile(ch.topic))
         assert parse_profiles(ch.metadata["offered_qos_profiles"]) == [want], ch.topic
         assert parse_profiles(listed[ch.topic]["offered_qos_profiles"]) == [want], ch.topic
-        assert ch.metadata["topic_type_hash"] == installed_hash(schema.name) == \
-            listed[ch.topic]["type_description_hash"] != ""
+        assert ch.metadata["topic_type_hash"] == listed[ch.topic]["type_description_hash"] != ""
         text = schema.data.decode()
-        assert text == full_text(schema.name) and text.startswith("#"), schema.name   # the .msg's comments
+        try:
+            installed = full_text(schema.name)
+        except UnknownType:     # tf2_msgs where it is not installed: rosbags' definition and hash
+            assert text == typestore().generate_msgdef(schema.name, ros_version=2)[0], schema.name
+            assert ch.metadata["topic_type_hash"] == typestore().hash_rihs01(schema.name)
+            continue
+        assert ch.metadata["topic_type_hash"] == installed_hash(schema.name), ch.topic
+        assert text == installed and text.startswith("#"), schema.name   # the .msg's comments
     assert "# [m] nominal TCP from the setpoints" in full_text(f"{MSG_PACKAGE}/msg/TcpDeviation")
     # rosbags (as rosbag2 does) takes the profiles from metadata.yaml
     with AnyReader([tmp_path / "b"], default_typestore=typestore()) as r:
         for c in r.connections:
-            assert list(c.ext.offered_qos_profiles) == [own.get(c.topic, stream_profile("lockstep"))]
+            assert list(c.ext.offered_qos_profiles) == [own.get(c.topic, derived_profile(c.topic))]
 
 
 def test_topics_declared_while_writing_get_their_channel_in_every_file(tmp_path):
@@ -155,3 +164,11 @@ def test_topics_declared_while_writing_get_their_channel_in_every_file(tmp_path)
         (ch,) = s.channels.values()
         assert parse_profiles(ch.metadata["offered_qos_profiles"])[0].depth == 7
     assert INFINITE.sec == 9223372036
+
+
+def test_the_derived_scene_topics_are_recorded_as_their_live_publishers_offer_them():
+    from feed_axis_sim.bag.qos import profile
+    latched = profile("keep_last", 1, "reliable", "transient_local")
+    assert derived_profile("/m1/robot_description") == derived_profile("/tf_static") == latched
+    assert derived_profile("/tf") == profile("keep_last", 100, "reliable", "volatile")
+    assert derived_profile("/state") == stream_profile("lockstep")
