@@ -4,10 +4,10 @@
 # (masses, inertias, L, b2, c1, c2, h3, h4), eqs. (1)-(10). Guides: HIWIN HG series catalogue
 # (C, C0, preload classes). Values marked "identified" are the joint set identified against Table 2
 # ("Test" column, modes assigned by nearest frequency) together with the coupling magnitudes of
-# Section 5: it carries the coupling study and the drives, but matched by shape it misses Table 2's
-# orders 1-3 (docs/gantry.md, "Modes by shape"). `feed-axis-sim identify gantry config/gantry.yaml`
-# runs the shape-consistent identification; its values reach the beam yaw and order 1 but lose the
-# coupling magnitudes and are not adopted (docs/gantry.md, "Identification by shape").
+# Section 5: the coupling end of the Pareto front between Table 2 by tracked branch (MAC) and the coupling
+# study; by tracked branch it misses Table 2's orders 1-3 (docs/gantry.md, "One parameter set").
+# `feed-axis-sim identify gantry config/gantry.yaml --restarts 2 --seed 1 --workers 1` reruns the search of
+# the front's knee; its values are listed there and not adopted here (integrator and damping tests, drives).
 # Drives: catalogue motors and screws, tuned gains (drives: below).
 /**:
   ros__parameters:

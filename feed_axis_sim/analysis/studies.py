@@ -149,13 +149,18 @@ def identify(name: str, cfg: RunConfig) -> dict[str, Any]:
         _need(cfg, "gantry", name)
         fit = identify_gantry(_gantry_params(cfg))
         return {"values": dict(fit.values), "residuals": [dict(x) for x in fit.residuals],
-                "max_abs_residual_pct": fit.max_abs_residual_pct}
+                "max_abs_residual_pct": fit.max_abs_residual_pct, "coupling_estimate_um": dict(fit.coupling),
+                "table2_cost": fit.table2_cost, "coupling_cost": fit.coupling_cost, "objective": fit.objective}
     raise ParameterError("", f"unknown identification '{name}': servo-axis, servo-table1, stepper-stage, gantry")
 
 
 def format_identification(name: str, result: dict[str, Any]) -> str:
     """The plain-text view of an :func:`identify` result."""
     lines = [f"identified ({name}):"]
+    if name in ("gantry", "identify-gantry"):
+        from feed_axis_sim.analysis.gantry_studies import format_identify_rows
+        return "\n".join(lines + [format_identify_rows(result["values"], result["residuals"],
+                                                        result.get("coupling_estimate_um", {}))])
     lines += [f"  {k:36s} {v:.6g}" for k, v in result["values"].items()]
     lines.append("residuals:")
     for r in result["residuals"]:

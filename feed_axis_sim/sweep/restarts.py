@@ -9,7 +9,7 @@ What a restart varies, per identification:
   the least cost (half the sum of the squared residuals [mm/s]^2).
 * ``gantry`` (differential evolution, deterministic for its seed): restart r runs the search
   with seed ``seed + r`` (the file's values in its first population, as always). The best
-  restart has the least largest residual over the fitted positions [%].
+  restart has the least objective (Table 2 by tracked branch + the weighted coupling estimates).
 * ``servo-axis`` has one unknown, bracketed: the root is unique and no start value exists, so
   restarts are refused with that reason.
 
@@ -67,9 +67,9 @@ def _gantry(job: RestartJob) -> dict[str, Any]:
     from feed_axis_sim.models.gantry_params import GantryConfig
     p = GantryConfig.from_mapping(job.sections).plant
     r = identify_gantry(p, seed=job.seed + job.r)
-    return {"start": {"differential_evolution_seed": job.seed + job.r}, "cost": float(r.max_abs_residual_pct),
+    return {"start": {"differential_evolution_seed": job.seed + job.r}, "cost": float(r.objective),
             "values": dict(r.values), "residuals": [dict(x) for x in r.residuals],
-            "max_abs_residual_pct": r.max_abs_residual_pct}
+            "max_abs_residual_pct": r.max_abs_residual_pct, "coupling_estimate_um": dict(r.coupling)}
 
 
 def run_restart(job: RestartJob) -> dict[str, Any]:
@@ -116,8 +116,9 @@ def identify_restarts(name: str, cfg: RunConfig, restarts: int, seed: int = 0, s
     out: dict[str, Any] = {"values": best["values"], "residuals": best["residuals"], "best_restart": best["restart"],
                            "seed": seed, "restarts": [{k: v for k, v in r.items() if k != "residuals"} for r in rows],
                            "wall_time_s": time.perf_counter() - t0}
-    if "max_abs_residual_pct" in best:
-        out["max_abs_residual_pct"] = best["max_abs_residual_pct"]
+    for k in ("max_abs_residual_pct", "coupling_estimate_um"):
+        if k in best:
+            out[k] = best[k]
     return out
 
 

@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.analysis.gantry_studies import (COUPLING_BANDS_UM, COUPLING_WINDOWS_S, PAPER_COUPLING_UM,
-                                                   coupling_verdict, format_coupling, format_modes, gantry_coupling,
-                                                   gantry_modes, identify_gantry, plot_coupling, plot_modes)
+                                                   X_FAMILY, coupling_verdict, format_coupling, format_modes,
+                                                   gantry_coupling, gantry_modes, identify_gantry, mac_matrix,
+                                                   plot_coupling, plot_modes, table2_residuals, track_branches,
+                                                   coupling_corners, coupling_criterion, format_criterion)
 from feed_axis_sim.analysis.gantry_modal import modes
+from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
 from feed_axis_sim.models.gantry_params import GantryConfig
 from feed_axis_sim.params import load_parameter_file
 
@@ -37,6 +40,11 @@ def _dev(res, mv):
     return next(r.dev_um for r in res.rows if r.moving == mv)
 
 
+#: the checks of coupling_criterion the shipped file misses over x0 = 300-500 mm, zeta = 0.003-0.02
+#: (docs/gantry.md, "Coupling", robustness table)
+SHIPPED_UNMET = {"Z -> Y [um]", "XY -> Z [um]", "Z -> X [um]", "YZ -> X [um]", "Y -> Z / Z -> Y"}
+
+
 def test_modes_rows_and_plot(plant_params, tmp_path):
     res = gantry_modes(plant_params, positions_mm=((0, 0, 0), (0, 0, 275), (0, 0, 550)),
                        frf_grid=np.linspace(20, 350, 120))
@@ -48,6 +56,47 @@ def test_modes_rows_and_plot(plant_params, tmp_path):
     assert "order 3" in format_modes(res)
     plot_modes(res, str(tmp_path / "modes.png"))
     assert (tmp_path / "modes.png").stat().st_size > 0
+
+
+# --- Table 2's orders as mode branches tracked by MAC ----------------------------------------------
+
+def test_mac_of_mass_normalised_modes_is_the_identity(plant_params):
+    # M-orthogonal shapes have MAC 0, a shape with itself 1 (the criterion branches are tracked by)
+    S = GantryStructure(plant_params)
+    g = np.array([0.0, 0.0, 0.275])
+    _, phi = modes(plant_params, tuple(g), structure=S)
+    np.testing.assert_allclose(mac_matrix(phi, phi, S.mass(g)[3:, 3:]), np.eye(18), atol=1e-9)
+
+
+def test_branches_stay_in_their_mirror_family_at_x0(plant_params):
+    # at x = 0 the structure is mirror-symmetric about x = 0: a mode is either of the X family
+    # (u, phi_y, phi_z) or of the Y/Z family, and tracking never hands a branch to the other family
+    br = track_branches(plant_params)
+    xi = [i for i, n in enumerate(Q_NAMES) if n in X_FAMILY]
+    for ms in br.shapes:
+        share = ms.energy[:, xi].sum(axis=1)
+        assert np.all((share < 1e-6) | (share > 1.0 - 1e-6))
+        np.testing.assert_array_equal(share > 0.5, br.x_family > 0.5)
+
+
+def test_tracking_does_not_depend_on_the_step(plant_params):
+    # the branches at Table 2's positions are the same when tracked in 55 mm or 11 mm steps
+    coarse, fine = track_branches(plant_params), track_branches(plant_params, z_m=np.linspace(0.0, 0.55, 51))
+    for a, b in zip(coarse.shapes, fine.shapes):
+        np.testing.assert_allclose(a.f_hz, b.f_hz, rtol=1e-9)
+    assert coarse.mac_step.shape[1] == 18 and np.all(coarse.mac_step[:, coarse.f_hz[0] < 600.0] > 0.9)
+
+
+def test_each_order_is_one_branch_at_all_three_positions(plant_params):
+    rows = table2_residuals(plant_params)
+    assert len(rows) == 13 and {r["order"] for r in rows} == {1, 2, 3, 4, 5}
+    for o in (1, 2, 3, 5):
+        assert len({r["branch"] for r in rows if r["order"] == o}) == 1
+    # orders 2 (TCP X) and 3 (beam yaw) are of the X family, 1 (Y with nodding) and 4 (beam carriers in Z)
+    # of the Y/Z family (Section 3, Fig. 6)
+    br = track_branches(plant_params)
+    fam = {r["order"]: br.x_family[r["branch"]] > 0.5 for r in rows}
+    assert fam[2] and fam[3] and not fam[1] and not fam[4]
 
 
 # --- the coupling acceptance -------------------------------------------------------------------
@@ -214,13 +263,19 @@ def test_x_z_to_y_within_factor_1p5_of_52um_at_every_corner(plant_params):
 
 
 @pytest.mark.slow
-def test_identify_reproduces_table2_by_shape(plant_params):
-    # ~1 min (quiet machine): the shape-consistent identification (docs/gantry.md, "Identification by shape"):
-    # Table 2 orders 1, 3, 5 within 5 % where fitted (z = 0, 550 mm), the beam yaw also at the check
-    # z = 275 mm; order 2 stays out of reach
-    r = identify_gantry(plant_params)
-    assert len(r.residuals) == 13
-    res = {(x["z_mm"], x["order"]): x for x in r.residuals}
-    assert all(res[(z, o)]["fitted"] and abs(res[(z, o)]["residual_pct"]) < 5.0 for z in (0.0, 550.0) for o in (1, 3, 5))
-    assert not res[(275.0, 3)]["fitted"] and abs(res[(275.0, 3)]["residual_pct"]) < 5.0
-    assert min(abs(res[(z, 2)]["residual_pct"]) for z in (0.0, 275.0, 550.0)) > 5.0
+def test_coupling_criterion_of_the_shipped_file(plant_params):
+    # ~2-8 min: the whole criterion (every pair, ratio, ordering, superposition) with all six moves at
+    # x0 = 300 / 400 / 500 mm and zeta = 0.003 / 0.02 (docs/gantry.md, "Coupling"): the shipped set misses
+    # exactly the checks the robustness table lists
+    rows = coupling_criterion(coupling_corners(plant_params))
+    assert {r["check"] for r in rows if not r["met"]} == SHIPPED_UNMET, format_criterion(rows)
+
+
+@pytest.mark.slow
+def test_identify_table2_alone_meets_all_13_entries(plant_params):
+    # ~5-15 min: the Table-2 end of the front (coupling_weight 0, seed 1, from the shipped file): all 13
+    # entries of Table 2 within 5.5 % by tracked branch, order 2 highest at mid-stroke
+    r = identify_gantry(plant_params, coupling_weight=0.0, seed=1)
+    assert len(r.residuals) == 13 and r.max_abs_residual_pct < 5.5
+    f2 = [x["model_hz"] for x in sorted(r.residuals, key=lambda x: x["z_mm"]) if x["order"] == 2]
+    assert f2[1] > 1.05 * max(f2[0], f2[2])

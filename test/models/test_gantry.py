@@ -99,22 +99,24 @@ def table2(cfg):
     return {(r["z_mm"], r["order"]): r for r in table2_residuals(cfg.plant)}
 
 
-_SHAPE_GAP = ("matched by shape the shipped joint set misses it (order 1 +20/+79/+89 %, order 2 -66/-67/-43 %, "
-              "order 3 -30/-31/-29 %); the shape-consistent fit reaches orders 1, 3, 5 but loses the coupling "
-              "magnitudes of Section 5 (docs/gantry.md, 'Modes by shape')")
+_COUPLING_END = ("the shipped joint set is the coupling end of the Pareto front between Table 2 and the coupling "
+                 "study (docs/gantry.md, 'One parameter set'): tracked by MAC its order 1 is +20/+22/+25 %, order 2 (the "
+                 "ram on its soft X screw, k_x = 1.06e8 N/m) -66/-67/-63 %, order 3 -30/-31/-30 %; the Table-2 end of "
+                 "the front meets all 13 entries (test_table2_end_of_the_front_meets_table2_not_the_coupling)")
 
 
 def _t2(z, o):
     met = {(0.0, 5), (275.0, 4), (275.0, 5), (550.0, 5)}
-    return (z, o) if (z, o) in met else pytest.param(z, o, marks=pytest.mark.xfail(strict=True, reason=_SHAPE_GAP))
+    return (z, o) if (z, o) in met else pytest.param(z, o, marks=pytest.mark.xfail(strict=True, reason=_COUPLING_END))
 
 
 @pytest.mark.parametrize("z_mm,order", [_t2(z, o) for z in (0.0, 275.0, 550.0) for o in (1, 2, 3, 4, 5)
                                         if not (o == 4 and z != 275.0)])
-def test_table2_order_met_by_the_mode_of_its_shape(table2, z_mm, order):
-    # Table 2 "Test" column; order 1 Y translation with nodding, 2 TCP X, 3 beam yaw, 4 beam carriers in
-    # Z (Section 3, Fig. 6), each met by the model mode of that shape within 5 %
-    assert abs(table2[(z_mm, order)]["residual_pct"]) < 5.0, table2[(z_mm, order)]
+def test_table2_order_met_by_its_tracked_branch(table2, z_mm, order):
+    # Table 2 "Test" column, 13 entries; order 1 Y translation with nodding, 2 TCP X, 3 beam yaw, 4 beam
+    # carriers in Z (Section 3, Fig. 6), each one mode branch tracked by MAC over the three positions, within
+    # 5.5 % (the paper's own model errs up to 5.14 %, Table 2's "Simulation" column at order 2, z = 550 mm)
+    assert abs(table2[(z_mm, order)]["residual_pct"]) < 5.5, table2[(z_mm, order)]
 
 
 def test_frequencies_shift_with_position_as_table2(cfg):
@@ -127,9 +129,11 @@ def test_frequencies_shift_with_position_as_table2(cfg):
     assert 0.0 < np.max(np.abs(fx[:5] / f0[:5] - 1)) < 0.15
 
 
-@pytest.mark.xfail(strict=True, reason="order 2 (TCP X) by shape: 45.6 / 50.3 / 77.5 Hz, no mid-stroke maximum "
-                   "(Table 2: 134.5 / 151.3 / 135.1 Hz); the TCP-X mode stiffens as the headstock rises")
+@pytest.mark.xfail(strict=True, reason="shipped set (coupling end of the front): order 2 is the ram on its soft X "
+                   "screw, tracked 45.6 / 50.3 / 49.7 Hz, 1 % above z = 550 mm at mid-stroke, not 12 %; the Table-2 end "
+                   "of the front has the maximum (test_table2_end_of_the_front_meets_table2_not_the_coupling)")
 def test_order2_highest_at_mid_stroke(table2):
+    # Table 2: 134.54 / 151.25 / 135.08 Hz (z = 0 / 275 / 550 mm), 12 % higher at mid-stroke
     f = {z: table2[(z, 2)]["model_hz"] for z in (0.0, 275.0, 550.0)}
     assert f[275.0] > 1.05 * f[0.0] and f[275.0] > 1.05 * f[550.0]
 
@@ -382,27 +386,53 @@ def test_modal_damping_is_the_papers_light_damping(cfg):
         assert np.all((zeta[first] >= 0.002) & (zeta[first] <= 0.005)), (z, f[first], zeta[first])
 
 
-#: the values `feed-axis-sim identify gantry config/gantry.yaml` returns (identify_gantry: Table 2 by shape at
-#: z = 0 and 550 mm, differential evolution, seed 1; docs/gantry.md, "Identification by shape")
-SHAPE_CONSISTENT_SET = {
-    "drive_stiffness.k_y": 5.79407e8, "drive_stiffness.k_x": 8.04485e8, "drive_stiffness.k_z": 2.21347e8,
-    "geometry.a2": 0.228526, "geometry.s2": 0.734331, "geometry.a3": 0.373573, "geometry.s3": 0.552383,
-    "geometry.H1": 0.298295, "geometry.H2": 0.348379, "geometry.zY": -0.0802859, "geometry.z3c": 0.140477,
-    "guides.joint1.preload_ratio": 0.104224, "guides.joint2.preload_ratio": 0.107084,
-    "guides.joint3.preload_ratio": 0.0586475,
+#: the Table-2 end of the Pareto front (docs/gantry.md, "One parameter set for Table 2 and the coupling"):
+#: identify_gantry(coupling_weight=0.0, seed=1) from the shipped file, Table 2 alone by tracked branch
+TABLE2_END_SET = {
+    "drive_stiffness.k_y": 6.52975e8, "drive_stiffness.k_x": 2.39526e9, "drive_stiffness.k_z": 1.09847e8,
+    "geometry.a2": 0.268427, "geometry.s2": 0.826571, "geometry.a3": 0.248798, "geometry.s3": 0.867839,
+    "geometry.H1": 0.303431, "guides.joint1.preload_ratio": 0.0648637, "guides.joint2.preload_ratio": 0.0834136,
+    "guides.joint3.preload_ratio": 0.0582954, "geometry.H2": 0.338434, "geometry.zY": -0.0530917,
+    "geometry.z3c": 0.236227,
 }
 
 
-def test_shape_consistent_set_meets_the_yaw_not_the_coupling(cfg):
-    # Table 2 by shape: the beam yaw (order 3) within 5 % at all three positions, orders 1 and 5 where
-    # fitted (z = 0, 550 mm); order 2 (TCP X) stays > 9 % off everywhere (no mid-stroke maximum)
-    from feed_axis_sim.analysis.gantry_studies import gantry_coupling, table2_residuals, with_values
-    p = with_values(cfg.plant, SHAPE_CONSISTENT_SET)
-    t2 = {(r["z_mm"], r["order"]): r["residual_pct"] for r in table2_residuals(p)}
-    assert all(abs(t2[(z, 3)]) < 5.0 for z in (0.0, 275.0, 550.0)), t2
-    assert all(abs(t2[(z, o)]) < 5.0 for z in (0.0, 550.0) for o in (1, 5)), t2
-    assert all(abs(t2[(z, 2)]) > 9.0 for z in (0.0, 275.0, 550.0)), t2
-    # ... and with it the Y move's nodding deviation falls far below the paper's 38 µm (Section 5.1),
-    # which the shipped set meets: Table 2 by shape and the coupling cannot hold together here
-    dev = gantry_coupling(p, moves=("y",), h=2e-3, t_end=2.2, sag=False).rows[0].dev_um
-    assert dev["z"] < 38.0 / 3.0
+def test_table2_end_of_the_front_meets_table2_not_the_coupling(cfg):
+    # all 13 entries of Table 2 ("Test") within 5.5 % by tracked branch, order 2 highest at mid-stroke
+    # (134.54 / 151.25 / 135.08 Hz) ...
+    from feed_axis_sim.analysis.gantry_studies import coupling_estimate, table2_residuals, with_values
+    p = with_values(cfg.plant, TABLE2_END_SET)
+    t2 = {(r["z_mm"], r["order"]): r for r in table2_residuals(p)}
+    assert len(t2) == 13 and all(abs(r["residual_pct"]) < 5.5 for r in t2.values()), t2
+    f2 = [t2[(z, 2)]["model_hz"] for z in (0.0, 275.0, 550.0)]
+    assert f2[1] > 1.05 * f2[0] and f2[1] > 1.05 * f2[2]
+    # ... and its order 1 is the ram nodding on joint 2 with the headstock on the Z screw, which leaves the
+    # Y move's nodding deviation at a tenth of the paper's 38 µm (Section 5.1) and Z -> Y above 1.5 x 25 µm
+    est = coupling_estimate(p)
+    assert est["Y -> Z"] < 38.0 / 5.0 and est["Z -> Y"] > 1.5 * 25.0
+
+
+#: the knee of the Pareto front (docs/gantry.md, "One parameter set"): identify_gantry(coupling_weight=1.0, seed=2)
+#: from the shipped file, the best of `feed-axis-sim identify gantry --restarts 2 --seed 1`
+KNEE_SET = {
+    "drive_stiffness.k_y": 4.97163e8, "drive_stiffness.k_x": 2.20662e9, "drive_stiffness.k_z": 2.35481e8,
+    "geometry.a2": 0.59577, "geometry.s2": 0.762474, "geometry.a3": 0.350881, "geometry.s3": 0.817433,
+    "geometry.H1": 0.453792, "guides.joint1.preload_ratio": 0.0448025, "guides.joint2.preload_ratio": 0.0338485,
+    "guides.joint3.preload_ratio": 0.107027, "geometry.H2": 0.223009, "geometry.zY": -0.0991275,
+    "geometry.z3c": 0.200367,
+}
+
+
+def test_knee_of_the_front_trades_table2_for_the_coupling(cfg):
+    # the knee's figures on both: Table 2 by tracked branch within 13.7 % (order 2 at z = 0, -13.66 %), order 2
+    # still highest at mid-stroke; its coupling estimates (quasi-static x dynamic ratio) near the paper's
+    # 38 / 25 / 2.8 µm, where the full study at the corners then finds Y -> Z 23.3-25.9 µm (docs/gantry.md)
+    from feed_axis_sim.analysis.gantry_studies import coupling_estimate, table2_residuals, with_values
+    p = with_values(cfg.plant, KNEE_SET)
+    t2 = {(r["z_mm"], r["order"]): r for r in table2_residuals(p)}
+    err = [abs(r["residual_pct"]) for r in t2.values()]
+    assert len(t2) == 13 and 5.5 < max(err) < 13.7 and sum(e < 5.5 for e in err) == 4, t2
+    f2 = [t2[(z, 2)]["model_hz"] for z in (0.0, 275.0, 550.0)]
+    assert f2[1] > 1.05 * f2[0] and f2[1] > 1.05 * f2[2]
+    est = coupling_estimate(p)
+    assert 30.0 < est["Y -> Z"] < 38.0 and 25.0 < est["Z -> Y"] < 32.0 and 1.5 < est["Y -> X"] < 2.8
