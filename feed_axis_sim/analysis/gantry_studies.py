@@ -53,8 +53,11 @@ __all__ = [
 
 #: the fitted parameters (dotted paths into GantryParams), their design prior and bounds. Bounds
 #: from physics: screw + nut + bearing axial stiffness of 32-40 mm ball screws 1e8-1e9 N/m (per
-#: side for Y), carriage spacings within the bodies, HIWIN preload classes Z0-ZB (0.02-0.12 C),
-#: the Y screws at or below the bed carriage plane, the headstock carriage centre within the stroke
+#: side for Y); k_x up to 2.5e9 N/m, the X stiffness the test's order 2 demands of the ram's X joint
+#: ((2π 135 Hz)² 886 kg = 6.4e8 N/m at least; one 40 mm chain gives ~2.4e8, so this is an equivalent
+#: of parallel paths, not a screw: docs/gantry.md); carriage spacings within the bodies, HIWIN
+#: preload classes Z0-ZB (0.02-0.12 C), the Y screws at or below the bed carriage plane, the
+#: headstock carriage centre within the stroke
 IDENTIFIED_PARAMETERS: tuple[tuple[str, float, float, float], ...] = (
     ("drive_stiffness.k_y", 3.0e8, 5e7, 1e9),
     ("drive_stiffness.k_x", 3.0e8, 1e8, 2.5e9),
