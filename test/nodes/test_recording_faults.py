@@ -26,8 +26,9 @@ def test_killed_recorder_leaves_a_bag_that_is_analysed_and_repaired(servo_config
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         mcap = tmp_path / "run" / "run.mcap"
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (not mcap.exists() or mcap.stat().st_size < 2_000_000):
+        deadline = time.monotonic() + 240       # a guard against a hang: start-up under load takes long
+        while time.monotonic() < deadline and proc.poll() is None and \
+                (not mcap.exists() or mcap.stat().st_size < 2_000_000):
             time.sleep(0.2)               # a few flushed chunks into the run
         assert mcap.exists() and mcap.stat().st_size >= 2_000_000
         rec = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "feed_axis_sim.nodes.recorder"],
