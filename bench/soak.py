@@ -2,9 +2,12 @@
 ``--interval`` s: the resident memory (RSS) of each node process (/proc; the realtime profile
 runs composed, so that is the one ``suite_container`` process) and the loop statistics each
 node reports on /diagnostics over the last second (``window_*``: period mean, p99, max,
-overruns). Not in CI, not in ``make bench``'s default set:
+overruns). With ``--split S`` the recorder splits its bag every S s of recorded time
+(``recording.max_bag_duration``) and the soak checks every file on its own (its summary,
+read by mcap's ROS 2 decoder) and that the files' messages add up to what the recorder
+took and, per stream, to what its node published. Not in CI, not in ``make bench``'s default set:
 
-    .venv/bin/python bench/soak.py [--minutes 30] [--interval 20] [--smoke]
+    .venv/bin/python bench/soak.py [--minutes 30] [--interval 20] [--split 60] [--smoke]
     .venv/bin/python bench/run_all.py --only soak [--smoke]
 
 Prints, in the bench format ``name: value unit (baseline: value, ratio: r)`` with the first
@@ -77,6 +80,7 @@ def main() -> int:
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--interval", type=float, default=20.0, help="seconds between samples")
     ap.add_argument("--max-slope", type=float, default=10.0, help="RSS growth threshold [MB/h] for the verdict")
+    ap.add_argument("--split", type=float, default=0.0, help="split the bag every SPLIT s of recorded time (0: no split)")
     ap.add_argument("--smoke", action="store_true", help="1 minute, samples every 10 s (checks the script)")
     a = ap.parse_args()
     if a.smoke:
@@ -89,7 +93,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="soak_") as bagdir:
         proc = subprocess.Popen([sys.executable, "-m", "feed_axis_sim.cli", "launch", str(ROOT / "config/servo_axis.yaml"),
                                  "--mode", "realtime", "--duration", str(duration), "--record", bagdir,
-                                 "--name", "soak", "--json"], cwd=ROOT, stdout=subprocess.PIPE,
+                                 "--name", "soak", "--json",
+                                 *(["--set", f"recording.max_bag_duration={a.split}"] if a.split else [])], cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         rclpy.init()
         node = rclpy.create_node("soak_probe")
@@ -138,6 +143,7 @@ def main() -> int:
             rclpy.shutdown()
         out, err = proc.communicate(timeout=120)
         bag_mb = sum(f.stat().st_size for f in Path(bagdir).rglob("*") if f.is_file()) / 1e6
+        files = split_check(Path(bagdir) / "soak", json.loads(out)) if proc.returncode == 0 and a.split else ""
     if proc.returncode != 0:
         print(f"soak run failed ({proc.returncode}): {err[-2000:]}", flush=True)
         return 1
@@ -177,9 +183,39 @@ def main() -> int:
     print(f"soak_bag: {bag_mb:.0f} MB, lost {sum(rec.get('lost', {}).values())} of "
           f"{sum(rec.get('expected', {}).values())} expected messages; load average {min(loads):.1f}-{max(loads):.1f} "
           f"(2 cores shared); simulated {summary['sim_time_s']:.0f} s", flush=True)
+    if files:
+        print(files, flush=True)
+        verdict_ok = verdict_ok and not files.startswith("soak_split: FAILED")
     print(f"soak_verdict: {'no growth' if verdict_ok else 'GROWTH: ' + worst} (threshold {a.max_slope:g} MB/h)",
           flush=True)
     return 0 if verdict_ok else 2
+
+
+def split_check(bag: Path, summary: dict[str, Any]) -> str:
+    """Every file of a split bag read alone; their messages against the recorder's and the
+    producers' counts. One line: ``soak_split: ...``."""
+    import yaml
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    per_topic: dict[str, int] = {}
+    sizes = []
+    for name in meta["relative_file_paths"]:
+        with open(bag / name, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            if reader.get_summary() is None:
+                return f"soak_split: FAILED, {name} has no summary"
+            for _, ch, _, _ in reader.iter_decoded_messages():
+                per_topic[ch.topic] = per_topic.get(ch.topic, 0) + 1
+        sizes.append((bag / name).stat().st_size / 1e6)
+    nodes = summary.get("nodes", {})
+    recorded = nodes.get("recorder", {}).get("messages", {})
+    published = {f"/{t}": n for r in nodes.values() for t, n in r.get("published", {}).items()}
+    short = {t: (per_topic.get(t, 0), n) for t, n in published.items() if t in recorded and per_topic.get(t, 0) != n}
+    ok = sum(per_topic.values()) == meta["message_count"] == sum(recorded.values()) and not short
+    return (f"soak_split: {'ok' if ok else 'FAILED'}, {len(sizes)} files ({min(sizes):.0f}-{max(sizes):.0f} MB), "
+            f"{sum(per_topic.values())} messages decoded file by file, metadata {meta['message_count']}, "
+            f"recorder {sum(recorded.values())}; streams short of their producer's count: {short or 'none'}")
 
 
 if __name__ == "__main__":
