@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import atexit
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -33,12 +34,22 @@ def _close_left_open() -> None:          # an interrupted session (Ctrl-C past t
         h.close()
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt              # pytest then tears the fixtures down: the hosts go
+
+
 @pytest.fixture(scope="session")
-def netns_ok() -> None:
+def netns_ok() -> Iterator[None]:
     why = unavailable()
     if why:
         pytest.skip(why)
     remove_stale()                        # a killed earlier session's namespaces and processes
+    # SIGTERM (a CI job cancelled, `timeout`) ends the session as Ctrl-C does, teardown included;
+    # after SIGKILL, the next session's remove_stale() deletes what is left
+    old = signal.signal(signal.SIGTERM, _interrupt) if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL else None
+    yield
+    if old is not None:
+        signal.signal(signal.SIGTERM, old)
 
 
 def _hosts(count: int) -> Iterator[Hosts]:
