@@ -306,7 +306,7 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
     t_setup = time.perf_counter()
     # the plant's own e^{Ah} per grid node along the setpoints' travel, before the clock starts
     for node in range(int(round(xr.min() / plant.grid_step)) - 1, int(round(xr.max() / plant.grid_step)) + 2):
-        plant._discretisation(node, h)
+        plant.discretisation(node, h)
     t_setup = time.perf_counter() - t_setup
 
     x0 = plant.initial_state() if x_init is None else np.asarray(x_init, dtype=float)
@@ -442,7 +442,7 @@ def _loop_matrices(machine: ServoAxisMachine, x2: float) -> tuple[np.ndarray, ..
     plant = machine.plant_model
     rates = machine.cfg.rates
     node = int(round(x2 / plant.grid_step))
-    Phi_h, g_u, *_ = plant._discretisation(node, rates.plant_step)
+    Phi_h, g_u, *_ = plant.discretisation(node, rates.plant_step)
     Phi, Gam = np.eye(13), np.zeros(13)
     for _ in range(rates.plant_substeps):
         Gam = Phi_h @ Gam + g_u

@@ -40,7 +40,7 @@ from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, build, spec
 from feed_axis_sim.typing import BoolArray, FloatArray
 
 __all__ = ["CascadeGains", "CascadeController", "CascadeParams", "ControlOutput", "cascade_update",
-           "speed_reference", "velocity_loop"]
+           "speed_reference", "velocity_loop", "omega_ref_row", "pi_row"]
 
 @dataclass(frozen=True, kw_only=True)
 class CascadeGains:
@@ -128,14 +128,16 @@ class CascadeParams:
 
 
 @numba.njit(cache=True)
-def _omega_ref(P: FloatArray, r: int, x_ref: float, v_set: float, x_meas: float) -> float:
+def omega_ref_row(P: FloatArray, r: int, x_ref: float, v_set: float, x_meas: float) -> float:
+    """The position loop of row r of the table P (:attr:`CascadeParams.table`): ω_ref [rad/s]."""
     w = (P[_KV, r] * (x_ref - x_meas) + P[_K_FF, r] * v_set) / P[_H, r]
     return 0.0 if math.isnan(w) else w       # an overflowed reference (inf - inf): standstill
 
 
 @numba.njit(cache=True)
-def _pi(P: FloatArray, T: float, integral: FloatArray, r: int, omega_ref: float, omega: float,
-        V: FloatArray, saturated: BoolArray) -> None:
+def pi_row(P: FloatArray, T: float, integral: FloatArray, r: int, omega_ref: float, omega: float,
+           V: FloatArray, saturated: BoolArray) -> None:
+    """The velocity loop of row r over one period T: V[r], saturated[r] and integral[r] in place."""
     e = omega_ref - omega
     v_unsat = P[_K_P, r] * e + P[_K_I, r] * integral[r]
     emf, window = P[_K_E, r] * omega, P[_R, r] * P[_I_MAX, r]
@@ -151,7 +153,7 @@ def _pi(P: FloatArray, T: float, integral: FloatArray, r: int, omega_ref: float,
 def _speed_reference(P: FloatArray, W: FloatArray, out: FloatArray) -> None:
     """ω_ref per row into ``out`` from W = [x_ref; v_set; x_meas] (3, R)."""
     for r in range(P.shape[1]):
-        out[r] = _omega_ref(P, r, W[0, r], W[1, r], W[2, r])
+        out[r] = omega_ref_row(P, r, W[0, r], W[1, r], W[2, r])
 
 
 @numba.njit(cache=True)
@@ -159,7 +161,7 @@ def _velocity_loop(P: FloatArray, T: float, integral: FloatArray, W: FloatArray,
                    saturated: BoolArray) -> None:
     """One period of the PI per row, from W = [ω_ref; ω] (2, R); ``integral`` updated in place."""
     for r in range(P.shape[1]):
-        _pi(P, T, integral, r, W[0, r], W[1, r], V, saturated)
+        pi_row(P, T, integral, r, W[0, r], W[1, r], V, saturated)
 
 
 @numba.njit(cache=True)
@@ -167,7 +169,7 @@ def _cascade(P: FloatArray, T: float, integral: FloatArray, W: FloatArray, V: Fl
              saturated: BoolArray) -> None:
     """Both loops per row, from W = [x_ref; v_set; x_meas; ω] (4, R)."""
     for r in range(P.shape[1]):
-        _pi(P, T, integral, r, _omega_ref(P, r, W[0, r], W[1, r], W[2, r]), W[3, r], V, saturated)
+        pi_row(P, T, integral, r, omega_ref_row(P, r, W[0, r], W[1, r], W[2, r]), W[3, r], V, saturated)
 
 
 def speed_reference(p: CascadeParams, x_ref: FloatArray, v_set: FloatArray, x_meas: FloatArray) -> FloatArray:

@@ -38,6 +38,7 @@ drive holds it.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -52,7 +53,7 @@ from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "MotorParams", "DrivelineParams", "ScrewParams", "FrictionParams", "BallScrewAxisParams",
-    "BallScrewAxis", "STATE_NAMES", "DOF_NAMES", "SPRING_NAMES",
+    "BallScrewAxis", "StepTables", "etd2_step", "STEP_DONE", "STEP_NODE_MISSING", "STEP_DIVERGED", "STATE_NAMES", "DOF_NAMES", "SPRING_NAMES",
 ]
 
 DOF_NAMES = ("theta1", "theta2", "theta3", "x0", "x2", "x3")
@@ -235,13 +236,15 @@ class BallScrewAxis:
             self._tab_w, self._tab_T = np.ascontiguousarray(tab[:, 0]), np.ascontiguousarray(tab[:, 1])
         else:
             self._tab_w = self._tab_T = np.zeros(1)
-        self._tables: dict[float, _NodeTable] = {}      # per plant step h
+        # per plant step h; plants of equal parameters share them (the matrices are a function
+        # of the parameters alone, and a sweep or study builds many such plants)
+        self._tables = _shared_tables(params, grid_step)
         # the two position-dependent series stiffnesses as 1/k = c + L_n * slope (eqs. 5, 9)
         sp, d = params.screw, params.driveline
         k_END_T = sp.G * math.pi * d.d_end**4 / 32.0 / d.l_end
         self._c23, self._s23 = 1.0 / k_END_T, 1.0 / (sp.G * math.pi * sp.d_r**4 / 32.0)
         self._c0, self._s0 = 1.0 / sp.k_S_A + 1.0 / sp.k_B_A, 1.0 / (sp.E * math.pi * sp.d_r**2 / 4.0)
-        # constants of the compiled step (_etd2_step), in its order
+        # constants of the compiled step (etd2_step), in its order
         model = {"none": 0.0, "stribeck": 1.0, "table": 2.0}[fp.model]
         self._consts = np.array([sp.L_a, self._c23, self._s23, self._c0, self._s0, self.b, model,
                                  fp.T_c, fp.T_s, fp.omega_s, fp.delta, fp.b_v, fp.omega_eps])
@@ -330,7 +333,7 @@ class BallScrewAxis:
             t = self._tables[h] = _NodeTable(-8, n)
         return t
 
-    def _discretisation(self, node: int, h: float
+    def discretisation(self, node: int, h: float
                         ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[float, float]]:
         """Φ = e^{Ah}, the input column Γ_u, the ETD2 matrices hφ1 B, hφ2 B (columns θ2, θ3,
         x0, x2) and (k23T, k0A) at a nut-position grid node, computed once per (node, h)."""
@@ -341,6 +344,19 @@ class BallScrewAxis:
         if not t.filled[i]:
             self._fill(t, i, node, h)
         return t.Phi[i], t.g_u[i], t.G1[i], t.G2[i], (float(t.kn[i, 0]), float(t.kn[i, 1]))
+
+    def prepare(self, h: float, x_lo: float, x_hi: float) -> None:
+        """Compute the ETD2 matrices of plant step h at every grid node from nut position
+        ``x_lo`` to ``x_hi`` [m] (and one node beyond either side) before a run's clock starts."""
+        for node in range(int(round(x_lo / self.grid_step)) - 1, int(round(x_hi / self.grid_step)) + 2):
+            self.discretisation(node, h)
+
+    def step_tables(self, h: float) -> "StepTables":
+        """What the compiled step needs at plant step h: the node table (as filled so far),
+        the constants and the divergence envelope (:func:`etd2_step`, the closed-loop kernels)."""
+        t = self._table(h)
+        return StepTables(self.grid_step, t.lo, t.filled, t.Phi, t.g_u, t.G1, t.G2, t.kn, self._consts,
+                          self._tab_w, self._tab_T, self._speed_limit)
 
     def _fill(self, t: "_NodeTable", i: int, node: int, h: float) -> None:
         x2n = node * self.grid_step
@@ -429,7 +445,7 @@ class BallScrewAxis:
                                 t.G2, t.kn, self._consts, self._tab_w, self._tab_T, self._speed_limit, samples,
                                 idx, info)
             if status == _NODE_MISSING:
-                self._discretisation(int(info[0]), h)
+                self.discretisation(int(info[0]), h)
                 continue
             if status == _DIVERGED:
                 r = int(info[0])
@@ -488,6 +504,26 @@ class BallScrewAxis:
 # numba it takes about a microsecond, and the loops fix the order of the sums, so a node, the
 # batch run and every row of a study compute the same bits.
 
+@dataclass(frozen=True)
+class StepTables:
+    """The arrays of the compiled step at one plant step (see :meth:`BallScrewAxis.step_tables`):
+    grid spacing [m], first node, which nodes are filled, Φ, Γ_u, hφ1 B, hφ2 B and (k23T, k0A)
+    per node, the step's constants, the friction table and the speed envelope [rad/s]."""
+
+    grid: float
+    lo: int
+    filled: BoolArray
+    Phi: FloatArray
+    g_u: FloatArray
+    G1: FloatArray
+    G2: FloatArray
+    kn: FloatArray
+    consts: FloatArray
+    tab_w: FloatArray
+    tab_T: FloatArray
+    speed_limit: float
+
+
 class _NodeTable:
     """The ETD2 matrices of one plant step at the grid nodes lo .. lo + n - 1 (filled as the nut reaches them)."""
 
@@ -511,8 +547,25 @@ class _NodeTable:
         return t
 
 
+#: node tables of the plants built last, by (parameters, grid step): most recent last
+_TABLES: "OrderedDict[tuple[BallScrewAxisParams, float], dict[float, _NodeTable]]" = OrderedDict()
+#: how many parameter sets keep their tables (each ~0.4 MB per plant step)
+_TABLES_KEPT = 16
+
+
+def _shared_tables(params: BallScrewAxisParams, grid_step: float) -> dict[float, _NodeTable]:
+    """The node tables (per plant step) of plants with these parameters, shared."""
+    key = (params, grid_step)
+    tables = _TABLES.pop(key, None)
+    _TABLES[key] = tables = {} if tables is None else tables
+    while len(_TABLES) > _TABLES_KEPT:
+        _TABLES.popitem(last=False)
+    return tables
+
+
 #: status of :func:`_etd2_rows`
-_DONE, _NODE_MISSING, _DIVERGED = 0, 1, 2
+STEP_DONE, STEP_NODE_MISSING, STEP_DIVERGED = 0, 1, 2
+_DONE, _NODE_MISSING, _DIVERGED = STEP_DONE, STEP_NODE_MISSING, STEP_DIVERGED
 
 
 @numba.njit(cache=True)
@@ -547,7 +600,7 @@ def _remainder_nb(x: FloatArray, k23n: float, k0n: float, c: FloatArray, tab_w: 
 
 
 @numba.njit(cache=True)
-def _etd2_step(x: FloatArray, V: float, Phi: FloatArray, g_u: FloatArray, G1: FloatArray, G2: FloatArray,
+def etd2_step(x: FloatArray, V: float, Phi: FloatArray, g_u: FloatArray, G1: FloatArray, G2: FloatArray,
                k23n: float, k0n: float, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
                n0: FloatArray, n1: FloatArray, a: FloatArray) -> None:
     """ETD2RK step (Cox & Matthews 2002) in place: a = Φx + Γ_u V + hφ1 B n(x);
@@ -601,7 +654,7 @@ def _etd2_rows(X: FloatArray, V: FloatArray, h: float, n_steps: int, done: IntAr
                 info[0] = i + lo
                 status = _NODE_MISSING
                 break
-            _etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], c, tab_w, tab_T, n0, n1, a)
+            etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], c, tab_w, tab_T, n0, n1, a)
             for j in range(trace.shape[0]):
                 samples[done[r], j, r] = x[trace[j]]
             done[r] += 1

@@ -190,6 +190,10 @@ class GantryMachine:
         # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
         return PlantStage(cast(Plant, self.plant_model), r.plant_substeps, r.plant_step, self.name, drive)
 
+    def compiled_batch(self, N: int, progress: Any = None) -> None:
+        """No compiled closed loop yet: the batch runs the stages tick by tick."""
+        return None
+
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)

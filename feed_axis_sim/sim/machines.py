@@ -12,7 +12,7 @@ is the registry; each machine and its own stages live in their module (:mod:`.se
 """
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 from feed_axis_sim.params import RUN_KEYS, ParameterError, RunConfig, SchemaEntry, _suggest, run_schema
 from feed_axis_sim.sim.gantry import GantryMachine
@@ -43,6 +43,10 @@ class Machine(Protocol):
 
     def monitor_stage(self) -> Any:
         """A new monitor stage: ``update(setpoint, state, seq)`` gives the DeviationSample of a monitor tick."""
+
+    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> Any:
+        """N control ticks through the machine's compiled closed loop (a ``LoopBatch``), or
+        None: the batch runs the four stages tick by tick."""
 
 
 MACHINE_CLASSES: dict[str, Any] = {"servo_axis": ServoAxisMachine, "stepper_stage": StepperStageMachine,

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator, Mapping, Protocol
 
 import numpy as np
 
@@ -26,7 +26,10 @@ from feed_axis_sim.sim.records import StateSample
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["BatchResult", "run_batch", "tick_count"]
+__all__ = ["BatchResult", "LoopBatch", "run_batch", "run_stages", "tick_count", "TOPICS"]
+
+#: the topics of a batch run, in schedule order
+TOPICS = ("setpoint", "state", "command", "tcp_deviation")
 
 Sink = Callable[[str, Any], None]
 
@@ -36,6 +39,40 @@ def tick_count(duration: float, rate_hz: int) -> int:
     return int(round(duration * rate_hz))
 
 
+class LoopBatch(Protocol):
+    """A batch run that a machine's compiled loop made: its records per topic, built on demand."""
+
+    #: why the run stopped before its end (its records run up to there), or None
+    error: Exception | None
+
+    def records(self, topic: str) -> list[Any]:
+        """The records of ``topic`` in schedule order."""
+
+    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
+        """(topic, record) of every sample in the schedule's order."""
+
+
+class _LazyRecords(Mapping[str, list[Any]]):
+    """topic -> records of a compiled run, each topic built on first access."""
+
+    def __init__(self, batch: LoopBatch) -> None:
+        self._batch = batch
+        self._built: dict[str, list[Any]] = {}
+
+    def __getitem__(self, topic: str) -> list[Any]:
+        if topic not in TOPICS:
+            raise KeyError(topic)
+        if topic not in self._built:
+            self._built[topic] = self._batch.records(topic)
+        return self._built[topic]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(TOPICS)
+
+    def __len__(self) -> int:
+        return len(TOPICS)
+
+
 @dataclass
 class BatchResult:
     """What :func:`run_batch` returns: the records of each topic, in schedule order."""
@@ -43,7 +80,7 @@ class BatchResult:
     machine: str
     ticks: int
     wall_time_s: float
-    records: dict[str, list[Any]] = field(default_factory=dict)     # topic -> its records (types differ)
+    records: Mapping[str, list[Any]] = field(default_factory=dict)     # topic -> its records (types differ)
 
     def states(self) -> FloatArray:
         """The plant states, shape (ticks, n_states), SI units of the machine's state names."""
@@ -55,14 +92,34 @@ def run_batch(machine: Machine, sink: Sink | None = None, keep: bool = True,
     """Run the whole configuration in this process.
 
     ``sink(topic, record)`` receives every sample in schedule order (the bag writer);
-    ``keep`` also collects them in the result.
+    ``keep`` also collects them in the result. A machine with a compiled closed loop
+    (``machine.compiled_batch``) runs through it, the others tick by tick through their
+    stages (:func:`run_stages`); both give the same records.
     """
+    N = tick_count(machine.duration, machine.cfg.rates.control_hz)
+    t0 = time.perf_counter()
+    batch = machine.compiled_batch(N, progress)
+    if batch is None:
+        return run_stages(machine, sink, keep, progress)
+    wall = time.perf_counter() - t0
+    if sink is not None:
+        for topic, rec in batch.in_schedule_order():
+            sink(topic, rec)
+    if batch.error is not None:
+        raise batch.error
+    return BatchResult(machine.name, N, wall, _LazyRecords(batch) if keep else {t: [] for t in TOPICS})
+
+
+def run_stages(machine: Machine, sink: Sink | None = None, keep: bool = True,
+               progress: Callable[[int, int], None] | None = None) -> BatchResult:
+    """:func:`run_batch` tick by tick through the machine's four stages, the objects the
+    nodes run (the reference the compiled loops are tested against)."""
     rates = machine.cfg.rates
     N = tick_count(machine.duration, rates.control_hz)
     d_sp, d_mon = rates.divider(rates.setpoint_hz), rates.divider(rates.monitor_hz)
     gen, ctrl = machine.setpoint_stage(), machine.controller_stage()
     plant, mon = machine.plant_stage(), machine.monitor_stage()
-    out: dict[str, list[Any]] = {t: [] for t in ("setpoint", "state", "command", "tcp_deviation")}
+    out: dict[str, list[Any]] = {t: [] for t in TOPICS}
 
     def emit(topic: str, rec: Any) -> None:
         if keep:

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 
 from feed_axis_sim.control.cascade import CascadeController, CascadeGains
@@ -14,6 +14,7 @@ from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
 from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.sim.servo_batch import ServoBatch, run_servo_loop
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
 from feed_axis_sim.sim.timebase import seconds
 
@@ -208,6 +209,13 @@ class ServoAxisMachine:
                                                           1.0 / r.drive_velocity_loop_hz, m.R, m.k_e, m.i_max)],
                                        r.velocity_periods)
         return PlantStage(self.plant_model, r.plant_substeps, r.plant_step, self.name, drive)
+
+    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> ServoBatch | None:
+        """N control ticks through the compiled closed loop (:mod:`.servo_loop`); None where the
+        drive closes the velocity loop (the batch then runs the stages tick by tick)."""
+        if self.cfg.rates.velocity_periods:
+            return None
+        return run_servo_loop(self, N, progress)
 
     def monitor_stage(self) -> ServoMonitorStage:
         """A new monitor stage with fresh statistics."""

@@ -142,6 +142,10 @@ class StepperStageMachine:
         return PlantStage(cast(Plant, self.plant_model), self.cfg.rates.plant_substeps,
                           self.cfg.rates.plant_step, self.name)
 
+    def compiled_batch(self, N: int, progress: Any = None) -> None:
+        """No compiled closed loop yet: the batch runs the stages tick by tick."""
+        return None
+
     def monitor_stage(self) -> StepperMonitorStage:
         """A new monitor stage with fresh statistics."""
         return StepperMonitorStage(DeviationMonitor(self.monitor))
