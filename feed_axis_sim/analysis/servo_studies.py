@@ -17,10 +17,9 @@ Computing and plotting are separate (``plot_*`` functions, matplotlib Agg).
   cycle for the 20 kv of Table 1, the cost C(kv) of eq. (22) and the optimal kv; Table 1
   itself with its C recomputed by the same function.
 
-The kv sweep and the FRF run many closed loops at once: :func:`run_closed_loop_many` steps R
-rows of the one controller (:func:`feed_axis_sim.control.cascade.cascade_update`) and the one
-plant update (:meth:`BallScrewAxis.advance` on (13, R) states) in the batch schedule's order;
-the batch run and the nodes call the same functions with R = 1.
+The kv sweep and the FRF run many closed loops at once: :func:`run_closed_loop_many` runs R
+rows through the batch's compiled closed loop (:class:`feed_axis_sim.sim.servo_loop.ServoLoop`,
+the cascade's and the plant's row kernels), without the guard and the transport delay.
 """
 from __future__ import annotations
 
@@ -40,12 +39,13 @@ import scipy.signal
 from feed_axis_sim.analysis.frf import WelchH1
 from feed_axis_sim.analysis.servo_modal import (STIFFNESS_PARAMETERS, modal_analysis,
                                                 stiffness_sensitivity)
-from feed_axis_sim.control.cascade import CascadeParams, cascade_update
+from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.models.ballscrew_axis import (DOF_NAMES, SPRING_NAMES, BallScrewAxis, BallScrewAxisParams,
                                                  stiffness_matrix)
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, ParameterError, RunConfig
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
+from feed_axis_sim.sim.servo_loop import ServoLoop
 from feed_axis_sim.typing import FloatArray
 
 __all__ = [
@@ -145,6 +145,10 @@ class ClosedLoopRun:
         Wall and process CPU time of the stepping [s].
     setup_time_s : float
         Wall time of the node matrices computed before the stepping [s].
+    energy : ndarray (N, R)
+        Motoring energy up to tick k [J], as the plant integrates it.
+    energy_final : ndarray (R,)
+        Motoring energy over the whole run [J].
     """
 
     T: float
@@ -160,6 +164,8 @@ class ClosedLoopRun:
     wall_time_s: float
     cpu_time_s: float
     setup_time_s: float
+    energy: np.ndarray
+    energy_final: np.ndarray
 
     def motoring_energy(self, n_ticks: int | Sequence[int] | np.ndarray | None = None,
                         reading: str = "electrical") -> np.ndarray:
@@ -174,8 +180,9 @@ class ClosedLoopRun:
           shaft, T_M ω1 = k_T i_a ω1 > 0 (the intervals in which the screw drags the motor
           left out whole, the R i² of a braking interval included in neither).
 
-        Trapezoidal over the plant steps (``"electrical"``) or left-point (``"mechanical"``,
-        the interval test at each step), the command held over each control period.
+        ``"electrical"`` is the plant's own integral (trapezoidal at the plant step, the
+        command held over each control period: the energy of the state records);
+        ``"mechanical"`` is left-point, the interval test at each plant step.
 
         Parameters
         ----------
@@ -184,26 +191,28 @@ class ClosedLoopRun:
             shorter than the run.
         reading : {"electrical", "mechanical"}
         """
-        N = self.V.shape[0]
+        N, R = self.V.shape
+        if reading == "electrical":
+            if n_ticks is None:
+                return np.array(self.energy_final)
+            n = np.broadcast_to(np.asarray(n_ticks, dtype=np.int64), (R,))
+            upto = np.vstack([self.energy, self.energy_final[None, :]])       # energy before tick k, k = 0 .. N
+            counted: FloatArray = upto[np.minimum(n, N), np.arange(R)]
+            return counted
+        if reading != "mechanical":
+            raise ValueError(f"unknown energy reading '{reading}': electrical, mechanical")
         sub = (self.i_fine.shape[0] - 1) // N
         V = np.repeat(self.V, sub, axis=0)
         i = self.i_fine
-        if reading == "electrical":
-            p0 = np.clip(V * i[:-1], 0.0, None)
-            p1 = np.clip(V * i[1:], 0.0, None)
-            dE = 0.5 * self.h * (p0 + p1)
-        elif reading == "mechanical":
-            omega = np.repeat(self.x[:, :, 6], sub, axis=0)
-            dE = self.h * np.where(i[:-1] * omega > 0.0, V * i[:-1], 0.0)
-        else:
-            raise ValueError(f"unknown energy reading '{reading}': electrical, mechanical")
+        omega = np.repeat(self.x[:, :, 6], sub, axis=0)
+        dE = self.h * np.where(i[:-1] * omega > 0.0, V * i[:-1], 0.0)
         if n_ticks is None:
             total: FloatArray = dE.sum(axis=0)
             return total
-        n = np.broadcast_to(np.asarray(n_ticks, dtype=np.int64), (self.V.shape[1],))
-        cum = np.concatenate([np.zeros((1, dE.shape[1])), np.cumsum(dE, axis=0)])
-        counted: FloatArray = cum[np.minimum(n, N) * sub, np.arange(dE.shape[1])]
-        return counted
+        n = np.broadcast_to(np.asarray(n_ticks, dtype=np.int64), (R,))
+        cum = np.concatenate([np.zeros((1, R)), np.cumsum(dE, axis=0)])
+        mech: FloatArray = cum[np.minimum(n, N) * sub, np.arange(R)]
+        return mech
 
     def response_time(self, t_start: float | np.ndarray, x_from: float | np.ndarray,
                       x_to: float | np.ndarray, fraction: float | np.ndarray = 0.99) -> np.ndarray:
@@ -251,12 +260,9 @@ def cycle_setpoints(machine: ServoAxisMachine, N: int) -> tuple[np.ndarray, np.n
     rates = machine.cfg.rates
     d_sp = rates.divider(rates.setpoint_hz)
     gen = machine.setpoint_stage()
-    xs, vs = np.zeros(N), np.zeros(N)
-    for k in range(N):
-        if k % d_sp == 0:
-            s = gen.sample(k // d_sp)
-            xr, vr = s.position[0], s.velocity[0]
-        xs[k], vs[k] = xr, vr
+    samples = [gen.sample(j) for j in range((N + d_sp - 1) // d_sp)]
+    xs = np.repeat(np.array([s.position[0] for s in samples]), d_sp)[:N]
+    vs = np.repeat(np.array([s.velocity[0] for s in samples]), d_sp)[:N]
     return xs, vs
 
 
@@ -268,11 +274,10 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
                          k_i: float | Sequence[float] | np.ndarray | None = None) -> ClosedLoopRun:
     """R closed loops of one machine stepped together, one row per gain set.
 
-    The order of :func:`~feed_axis_sim.sim.schedule.run_batch` (state k observed, command k
-    from the held setpoint and state k, the plant advanced over the period with command k
-    held, ``plant_substeps`` steps), through the same functions the batch run and the nodes
-    call with R = 1: :func:`~feed_axis_sim.control.cascade.cascade_update` for the
-    controller and :meth:`BallScrewAxis.advance` for the plant, on R rows.
+    The batch run's compiled loop (:class:`~feed_axis_sim.sim.servo_loop.ServoLoop`: state k
+    observed, command k from the held setpoint and state k, the plant advanced over the
+    period with command k held, ``plant_substeps`` steps) as the paper runs it: no setpoint
+    guard, no contour monitoring, no transport delay.
 
     Parameters
     ----------
@@ -305,27 +310,21 @@ def run_closed_loop_many(machine: ServoAxisMachine, kv_per_min: Sequence[float] 
     vr = np.ascontiguousarray(np.broadcast_to(v_ref.reshape(N, -1), (N, R)))
     t_setup = time.perf_counter()
     # the plant's own e^{Ah} per grid node along the setpoints' travel, before the clock starts
-    for node in range(int(round(xr.min() / plant.grid_step)) - 1, int(round(xr.max() / plant.grid_step)) + 2):
-        plant.discretisation(node, h)
+    plant.prepare(h, float(xr.min()), float(xr.max()))
     t_setup = time.perf_counter() - t_setup
-
-    x0 = plant.initial_state() if x_init is None else np.asarray(x_init, dtype=float)
-    X = np.array(np.broadcast_to(x0.reshape(13, -1), (13, R)))
-    I = np.zeros(R)                      # the velocity loops' integrators ∫ e dt [rad]
-    xs = np.zeros((N, R, 13))
-    Vs = np.zeros((N, R))
-    sat = np.zeros((N, R), dtype=bool)
-    fine = np.zeros((N * sub + 1, 2, R))        # slide x3 and current i_a at every plant step
-    fine[0] = X[[5, 12]]
+    sp = np.zeros((N, 3, R))
+    sp[:, 0], sp[:, 1] = xr, vr
+    # the paper's loop: no guard, no transport delay, no monitor (the schedule's loop otherwise)
+    loop = ServoLoop(plant, law, sub, h, x_init=x_init)
     t0, c0 = time.perf_counter(), time.process_time()
-    for k in range(N):
-        xs[k] = X.T
-        I, V, sat[k] = cascade_update(law, I, xr[k], vr[k], plant.measured_positions(X), X[6])
-        Vs[k] = V
-        X, _, fine[k * sub + 1:(k + 1) * sub + 1] = plant.advance_traced(X, V[None, :], h, sub, (5, 12))
-    y = plant.measured_positions(xs.transpose(0, 2, 1))
-    return ClosedLoopRun(T, h, xs, Vs, xr, vr, y, sat, fine[:, 0], fine[:, 1], time.perf_counter() - t0,
-                         time.process_time() - c0, t_setup)
+    res = loop.run(sp, N, keep_fine=True)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    res.raise_error()
+    assert res.x is not None and res.fine is not None
+    xs = res.x.transpose(0, 2, 1)
+    y = plant.measured_positions(res.x)
+    return ClosedLoopRun(T, h, xs, res.V, xr, vr, y, res.saturated, res.fine[:, 0], res.fine[:, 1], wall, cpu,
+                         t_setup, res.energy, res.energy_final)
 
 
 def _servo_machine(cfg: RunConfig) -> ServoAxisMachine:

@@ -83,13 +83,15 @@ def test_definitions_on_a_synthetic_run():
     V = np.array([[2.0], [2.0], [2.0], [-1.0]])
     x = np.zeros((N, 1, 13))
     x[:, 0, 6] = [1.0, 1.0, -1.0, 1.0]          # motor speed per tick
-    run = S.ClosedLoopRun(1e-3, h, x, V, x, x, x, np.zeros((N, 1), bool), x3, i, 0.0, 0.0, 0.0)
+    # the plant's energy integral (electrical reading): trapezoidal on max(V i, 0) at both ends of each step
+    steps = np.repeat(V[:, 0], sub) * i[:, 0][:-1], np.repeat(V[:, 0], sub) * i[:, 0][1:]
+    dE = (0.5 * h * (np.clip(steps[0], 0, None) + np.clip(steps[1], 0, None))).reshape(N, sub).sum(axis=1)
+    E = np.concatenate([[0.0], np.cumsum(dE)])[:, None]
+    run = S.ClosedLoopRun(1e-3, h, x, V, x, x, x, np.zeros((N, 1), bool), x3, i, 0.0, 0.0, 0.0, E[:-1], E[-1])
     tau = run.response_time(0.0, 0.0, 1.0)
     assert tau[0] == pytest.approx(3 * h + h * (0.99 - 0.75) / (0.995 - 0.75), rel=1e-12)
     assert run.slide_error_at(1.25 * h, 1.0)[0] == pytest.approx(1.0 - 0.3125, rel=1e-12)
-    # electrical: trapezoidal on max(V i, 0) at both ends of each step
     e = run.motoring_energy()
-    steps = np.repeat(V[:, 0], sub) * i[:, 0][:-1], np.repeat(V[:, 0], sub) * i[:, 0][1:]
     assert e[0] == pytest.approx(0.5 * h * (np.clip(steps[0], 0, None) + np.clip(steps[1], 0, None)).sum())
     # mechanical: V i summed where i ω > 0 (ω of the tick held over its steps)
     w = np.repeat(x[:, 0, 6], sub)
