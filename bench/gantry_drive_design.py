@@ -68,8 +68,9 @@ sys.path.insert(0, str(ROOT))
 from feed_axis_sim.analysis.gantry_modal import modal_damping  # noqa: E402
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile  # noqa: E402
 from feed_axis_sim.models.gantry_dynamics import GantryStructure  # noqa: E402
-from feed_axis_sim.models.gantry_params import GantryConfig  # noqa: E402
-from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams  # noqa: E402
+from feed_axis_sim.sim.gantry_config import GantryConfig  # noqa: E402
+from feed_axis_sim.models.gantry_params import GantryParams  # noqa: E402
+from feed_axis_sim.sim.gantry_config import GantryDriveSection as GantryDrives  # noqa: E402
 from feed_axis_sim.models.gantry_plant import GantryPlant, phi_functions  # noqa: E402
 from feed_axis_sim.params import KV_PER_MIN_TO_PER_S, load_parameter_file  # noqa: E402
 

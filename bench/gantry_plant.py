@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 from feed_axis_sim.control.cascade import CascadeController  # noqa: E402
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile  # noqa: E402
-from feed_axis_sim.models.gantry_params import GantryConfig  # noqa: E402
+from feed_axis_sim.sim.gantry_config import GantryConfig  # noqa: E402
 from feed_axis_sim.models.gantry_plant import GantryPlant  # noqa: E402
 from feed_axis_sim.params import load_parameter_file  # noqa: E402
 

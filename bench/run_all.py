@@ -55,6 +55,10 @@ def bench_plants(smoke: bool) -> None:
     run_script("bench/gantry_plant.py", *(["--t0", "0.45", "--t1", "0.5", "--plant-only"] if smoke else []))
 
 
+def bench_closed_loop(smoke: bool) -> None:
+    run_script("bench/closed_loop.py", *(["--smoke"] if smoke else []))
+
+
 def bench_tick_work(smoke: bool) -> None:
     run_script("bench/tick_work.py", *(["--ticks", "200"] if smoke else []))
 
@@ -201,7 +205,7 @@ def bench_soak(smoke: bool) -> None:
     run_script("bench/soak.py", *(["--smoke"] if smoke else []), timeout=3600)
 
 
-BENCHES = {"plants": bench_plants, "studies": bench_studies, "tick_work": bench_tick_work, "lockstep": bench_lockstep,
+BENCHES = {"plants": bench_plants, "closed_loop": bench_closed_loop, "studies": bench_studies, "tick_work": bench_tick_work, "lockstep": bench_lockstep,
            "realtime": bench_realtime, "recording": bench_recording, "bag_flush": bench_bag_flush,
            "analysis": bench_analysis,
            "sweep": bench_sweep}

@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from feed_axis_sim.analysis.servo_studies import _servo_machine, cycle_setpoints, run_closed_loop_many  # noqa: E402
+from feed_axis_sim.analysis.servo_studies import servo_machine, cycle_setpoints, run_closed_loop_many  # noqa: E402
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams  # noqa: E402
 from feed_axis_sim.params import RunConfig, load_run_config  # noqa: E402
 from feed_axis_sim.sim.machines import build_machine  # noqa: E402
@@ -87,7 +87,7 @@ def energy_drift(params: BallScrewAxisParams, h: float, t_end: float = 0.2) -> f
 def roundoff_floor(cfg: RunConfig) -> dict[str, float]:
     """max |Δ| / range per state over the reference cycle, between two closed-loop rows whose
     initial rigid-body angles θ1, θ2, θ3 differ by one unit in the last place."""
-    machine = _servo_machine(cfg)
+    machine = servo_machine(cfg)
     plant = machine.plant_model
     N = int(round(machine.duration * machine.cfg.rates.control_hz))
     xs, vs = cycle_setpoints(machine, N)

@@ -105,6 +105,9 @@ def main() -> None:
           f"{workers} workers x 1 thread; serial {t_v * 1e3:.1f} ms per variant", flush=True)
     line("sweep_variants_per_s_local_cluster", len(variants) / dask_s, "variants/s", len(variants) / serial,
          note=f"  [serial loop in one process; {workers} workers]")
+    line("sweep_variants_per_s_per_core", len(variants) / dask_s / workers, "variants/s", 100.0,
+         note=f"  [{a.duration:g} s servo runs (1 kHz), the cluster's rate over its {workers} workers; "
+         "baseline: the 100 variants/s per core target]")
     line("sweep_task_overhead", t_task * 1e3, "ms/task", t_v * 1e3, "ms/variant",
          note="  [empty tasks through the engine; baseline: one variant's run]")
     line("sweep_cluster_start", t_start, "s", t_v, "s/variant", note="  [LocalCluster up, before the workers' warm-up]")

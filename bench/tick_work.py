@@ -33,7 +33,7 @@ def main() -> None:
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sim.inputs import InputCheck
     from feed_axis_sim.sim.machines import build_machine
-    from feed_axis_sim.sim.records import CommandSample, StateSample
+    from feed_axis_sim.basics.records import CommandSample, StateSample
 
     cfg = load_run_config(ROOT / "config" / "servo_axis.yaml")
     m = build_machine(cfg)

@@ -20,7 +20,7 @@ from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
                                   parse_value, realtime_profile, set_by_name)
 
-__all__ = ["main", "delay_margin_warning"]
+__all__ = ["main"]
 
 
 def _overrides(args: argparse.Namespace) -> list[tuple[str, Any]]:
@@ -163,7 +163,7 @@ def _node_metrics(reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from feed_axis_sim.analysis.metrics import record_metrics
+    from feed_axis_sim.analysis.metrics import batch_metrics
     from feed_axis_sim.sim.batch import simulate
     t0 = time.perf_counter()
     cfg = _config(args)
@@ -178,35 +178,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                    progress=lambda k, n: prog(k * cfg.rates.control_period, n * cfg.rates.control_period,
                                               time.perf_counter() - start))
     prog.close()
-    metrics = record_metrics(res.records, cfg)
+    metrics = batch_metrics(res, cfg)
     s = _summary(cfg.machine, "batch", res.ticks * cfg.rates.control_period, res.wall_time_s,
                  start - t0, cfg.rates.control_hz, bag, metrics)
     print(json.dumps(s)) if args.json else _print_summary(s)
     return 0
 
 
-def delay_margin_warning(cfg: RunConfig, remedy: str) -> str | None:
-    """Realtime: the warning when the servo axis's velocity loop is unstable with its command
-    applied in its slot d (``rates.command_delay_ticks``) or one period later (a missed slot
-    holds the last command), docs/ros_cell.md; ``remedy`` says how to set gains with a
-    margin. None: no warning."""
-    if cfg.machine != "servo_axis" or cfg.rates.velocity_periods:
-        return None     # the drive closes the velocity loop, on its own period, without the transport delay
-    from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
-    from feed_axis_sim.sim.machines import build_machine
-    from feed_axis_sim.sim.servo_axis import ServoAxisMachine
-    machine, d = build_machine(cfg), cfg.rates.command_delay_ticks
-    assert isinstance(machine, ServoAxisMachine)
-    rho = max(loop_spectral_radius(machine, d), loop_spectral_radius(machine, d + 1))
-    if rho < 1.0:
-        return None
-    g = cfg.sections["controller"]
-    return (f"controller.k_p {g['k_p']:g}, k_i {g['k_i']:g}: the velocity loop is unstable with its command "
-            f"{d} or {d + 1} periods late (rates.command_delay_ticks {d}; spectral radius {rho:.3f}): expect "
-            f"hunting; gains with a margin: {remedy} (docs/ros_cell.md)")
-
-
 def _warn_delay_margin(cfg: RunConfig) -> None:
+    from feed_axis_sim.sim.servo_margin import delay_margin_warning
     warning = delay_margin_warning(cfg, "the machine's realtime profile, --params-file config/realtime/servo_axis.yaml")
     if warning:
         print(f"feed-axis-sim: warning: {warning}", file=sys.stderr)

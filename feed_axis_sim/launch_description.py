@@ -102,7 +102,7 @@ def gain_warning(context: Any) -> list[Any]:
     """OpaqueFunction: in realtime, the launcher's warning when the servo axis's velocity loop
     has no margin for a command one period late."""
     from launch.actions import LogInfo
-    from feed_axis_sim.cli import delay_margin_warning
+    from feed_axis_sim.sim.servo_margin import delay_margin_warning
     from feed_axis_sim.params import ParameterError, load_run_config
     arg = context.launch_configurations
     if arg["clock_mode"] != "realtime":

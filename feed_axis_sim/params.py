@@ -25,13 +25,13 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import yaml
+
+from feed_axis_sim.basics.rosyaml import RosYamlError, load_ros_yaml
 
 __all__ = [
     "ParameterError",
@@ -43,6 +43,8 @@ __all__ = [
     "flatten",
     "unflatten",
     "to_plain",
+    "plain_values",
+    "suggest",
     "set_by_name",
     "parse_value",
     "RunConfig",
@@ -107,58 +109,12 @@ def field_spec(f: dataclasses.Field[Any]) -> Spec:
 
 # --- YAML ----------------------------------------------------------------------------------
 
-class _Loader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no type stubs here
-    """SafeLoader that reads floats the way rcl's parser (and YAML 1.2) does."""
-
-
-_FLOAT_RE = re.compile(r"""^[-+]?(?:
-      [0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    | \.[0-9_]+(?:[eE][-+]?[0-9]+)?
-    | [0-9][0-9_]*[eE][-+]?[0-9]+
-    | \.(?:inf|Inf|INF)
-    | \.(?:nan|NaN|NAN))$""", re.X)
-_Loader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.copy().items()
-}
-_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE, list("-+0123456789."))
-# rcl also reads y/Y/n/N as booleans (besides yes/no/on/off/true/false, which PyYAML reads
-# too): resolve them the same way, so a bare `y` means the same to both readers
-_BOOL_RE = re.compile(r"^(?:y|Y|n|N|yes|Yes|YES|no|No|NO|true|True|TRUE|false|False|FALSE|on|On|ON|off|Off|OFF)$")
-_Loader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:bool"]
-    for k, v in _Loader.yaml_implicit_resolvers.items()
-}
-_Loader.add_implicit_resolver("tag:yaml.org,2002:bool", _BOOL_RE, list("yYnNtTfFoO"))
-
-
-def _bool(loader: yaml.SafeLoader, node: yaml.Node) -> bool:
-    return loader.construct_scalar(node).lower() in ("y", "yes", "true", "on")
-
-
-_Loader.add_constructor("tag:yaml.org,2002:bool", _bool)
-
-
-def _mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict[Any, Any]:
-    # keys are parameter names for rcl: `y:` stays the string "y"
-    for key_node, _ in node.value:
-        if isinstance(key_node, yaml.ScalarNode) and key_node.tag == "tag:yaml.org,2002:bool":
-            key_node.tag = "tag:yaml.org,2002:str"
-    mapping: dict[Any, Any] = loader.construct_mapping(node)
-    return mapping
-
-
-_Loader.add_constructor("tag:yaml.org,2002:map", _mapping)
-
-
 def load_yaml(text: str, source: str = "<string>") -> Any:
+    """:func:`feed_axis_sim.basics.rosyaml.load_ros_yaml`, a refusal as :class:`ParameterError`."""
     try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - SafeLoader subclass
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ParameterError("", f"{source}: invalid YAML{where}: "
-                             f"{getattr(err, 'problem', None) or err}") from err
+        return load_ros_yaml(text, source)
+    except RosYamlError as err:
+        raise ParameterError("", str(err)) from err
 
 
 def load_parameter_file(path: str | Path) -> dict[str, Any]:
@@ -210,7 +166,8 @@ def unflatten(flat: Mapping[str, Any]) -> dict[str, Any]:
 
 # --- building parameter objects ---------------------------------------------------------------
 
-def _suggest(key: str, candidates: typing.Iterable[str], prefix: str = "") -> str:
+def suggest(key: str, candidates: typing.Iterable[str], prefix: str = "") -> str:
+    """`` (did you mean 'PREFIX NAME'?)`` for the candidate closest to ``key``, '' when none is close."""
     near = difflib.get_close_matches(key, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean '{prefix}{near[0]}'?)" if near else ""
 
@@ -256,7 +213,7 @@ def _convert(name: str, tp: Any, v: Any, s: Spec) -> Any:
             raise ParameterError(name, f"expected a string, got {v!r}")
         if s.choices and v not in s.choices:
             raise ParameterError(name, f"must be one of {', '.join(s.choices)}, got '{v}'"
-                                 + _suggest(v, s.choices))
+                                 + suggest(v, s.choices))
         return v
     if origin is tuple:
         (item,) = {a for a in typing.get_args(tp) if a is not Ellipsis}
@@ -283,7 +240,7 @@ def build(cls: type, mapping: Mapping[str, Any], prefix: str = "") -> Any:
     for key in mapping:
         if key not in fields:
             raise ParameterError(f"{prefix}{key}", "unknown parameter"
-                                 + _suggest(key, fields, prefix))
+                                 + suggest(key, fields, prefix))
     kwargs: dict[str, Any] = {}
     for fname, f in fields.items():
         name = f"{prefix}{fname}"
@@ -305,6 +262,18 @@ def to_plain(obj: Any) -> Any:
     if isinstance(obj, tuple):
         return [to_plain(v) for v in obj]
     return obj
+
+
+def plain_values(v: Any) -> Any:
+    """Nested mappings and sequences as plain dicts (str keys) and lists, numpy scalars as
+    Python numbers: the values a parameter mapping has after a YAML round trip."""
+    if isinstance(v, Mapping):
+        return {str(k): plain_values(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [plain_values(x) for x in v]
+    if type(v).__module__ == "numpy" and hasattr(v, "item"):     # a numpy scalar
+        return v.item()
+    return v
 
 
 @dataclass(frozen=True)
@@ -473,7 +442,7 @@ def parse_run_config(mapping: Mapping[str, Any], source: str = "") -> RunConfig:
                              f"({', '.join(MACHINES)})")
     if machine not in MACHINES:
         raise ParameterError("machine", f"unknown machine type '{machine}', expected one of "
-                             f"{', '.join(MACHINES)}" + _suggest(str(machine), MACHINES))
+                             f"{', '.join(MACHINES)}" + suggest(str(machine), MACHINES))
     mode = mapping.get("clock_mode", "lockstep")
     if mode not in CLOCK_MODES:
         raise ParameterError("clock_mode", f"must be lockstep or realtime, got {mode!r}")

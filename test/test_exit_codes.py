@@ -52,3 +52,16 @@ def test_a_node_refuses_a_bad_parameter_with_the_parameter_code(tmp_path):
                           "-p", "controller.kv_per_min:=-1.0"], capture_output=True, text=True, timeout=120,
                          env=ros_environment())
     assert out.returncode == exit_codes.PARAMETER, out.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("args, code", [(("-p", "bag:=/nonexistent/bag"), exit_codes.BAG),
+                                        (("-p", "bag:=x", "-p", "rate:=-1.0"), exit_codes.PARAMETER)],
+                         ids=["missing_bag", "bad_rate"])
+def test_the_bag_player_exits_with_the_bag_or_the_parameter_code(args, code):
+    """A bag it cannot read: BAG; a parameter it refuses: PARAMETER (the table's codes)."""
+    from feed_axis_sim.launcher import ros_environment
+    exe = Path(sys.prefix) / "lib/feed_axis_sim/bag_player"
+    out = subprocess.run([str(exe), "--ros-args", *args], capture_output=True, text=True, timeout=120,
+                         env=ros_environment())
+    assert out.returncode == code, out.stderr

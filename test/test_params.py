@@ -168,8 +168,7 @@ def test_the_nc_closing_the_servo_loop_over_the_fieldbus_needs_its_gains_retuned
     """The delay margin the launcher warns about: with the velocity loop in the NC at the
     profile's 4 ms and its command one period late, the file's gains are unstable; the
     profile's drive closes the loop instead (so it has no warning)."""
-    from feed_axis_sim.analysis.servo_studies import loop_spectral_radius
-    from feed_axis_sim.cli import delay_margin_warning
+    from feed_axis_sim.sim.servo_margin import delay_margin_warning, loop_spectral_radius
     from feed_axis_sim.params import load_run_config, merge, load_parameter_file, parse_run_config
     from feed_axis_sim.sim.machines import build_machine
     base, profile = CONFIG / "servo_axis.yaml", CONFIG / "realtime" / "servo_axis.yaml"

@@ -29,9 +29,9 @@ from feed_axis_sim.analysis.streaming import PLOT_POINTS, Decimator, RunningStat
 from feed_axis_sim.bag.columns import BlockDecoder, ColumnBlock, RawMessage
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.reader import ReadState, iter_payloads
-from feed_axis_sim.sim.timebase import period_ns, seconds
+from feed_axis_sim.basics.timebase import NS_PER_S, period_ns, seconds
 
-__all__ = ["Analysis", "analyze", "analyze_run", "analyze_records", "json_safe", "topic_base",
+__all__ = ["Analysis", "TopicColumns", "analyze", "analyze_run", "analyze_records", "analyze_columns", "json_safe", "topic_base",
            "SCHEMA", "BLOCK", "REORDER_WINDOW", "PRIORITY", "MAX_LISTED_MOVES"]
 
 SCHEMA = "feed_axis_sim.analysis/1"
@@ -712,6 +712,70 @@ def analyze_records(records: Mapping[str, Sequence[Any]], info: RunInfo | Any, *
     items.sort(key=lambda x: x[:3])
     an = _run(((f"/{it[3]}", it[0], int(it[2]), it[4], str(getattr(it[4], "node", ""))) for it in items),
               info, settle_band=settle_band, frf=frf, plot_points=plot_points)
+    res = {"bag": None, "complete": True, "truncated": False, "read_error": None, **an.result()}
+    fr = _frf_result(an)
+    res["frf"] = fr
+    res = json_safe(res)
+    return Analysis(res, {**an.dec_state.arrays(), **an.dec_tcp.arrays()}, fr)
+
+
+@dataclass(frozen=True)
+class TopicColumns:
+    """One topic of a batch run as columns: stamps [ns] (seq 0 .. n - 1 one period apart),
+    the first record (for the fields read from it) and the analysed fields, float64
+    (n,) or (n, width), the values :func:`~feed_axis_sim.bag.columns.columns_of` gives of the records."""
+
+    stamps: np.ndarray
+    first: Any
+    cols: Mapping[str, np.ndarray]
+
+    def block(self, lo: int, hi: int) -> ColumnBlock:
+        """Messages lo .. hi - 1 as a column block."""
+        t = self.stamps[lo:hi]
+        cols = {name: c[lo:hi] for name, c in self.cols.items()}
+        cols["header.stamp.sec"], cols["header.stamp.nanosec"] = t // NS_PER_S, t % NS_PER_S
+        return ColumnBlock(cols=cols, first=self.first, n=hi - lo)
+
+
+def analyze_columns(columns: Mapping[str, TopicColumns], info: RunInfo | Any, *,
+                    settle_band: float | None = None, frf: int | bool = False,
+                    plot_points: int = PLOT_POINTS) -> Analysis:
+    """The same analysis over a compiled batch run's columns, without a record per sample.
+
+    The blocks are cut as :func:`analyze_records` and :func:`analyze` cut them (``BLOCK``
+    messages of a topic; the setpoints up to a state block's last stamp before it), so the
+    result equals theirs to the bit.
+    """
+    if not isinstance(info, RunInfo):
+        info = config_run_info(info)
+    an = _Analyzer(info, settle_band=settle_band, frf=frf, plot_points=plot_points)
+    for b, tc in columns.items():
+        key = f"/{b}"
+        an.topics.setdefault(b, key)
+        tracker = an.seq[key] = SeqTracker()
+        tracker.add_run(0, len(tc.stamps))
+        an.counts[b] = len(tc.stamps)
+    sp, st = columns.get("setpoint"), columns.get("state")
+    n_sp = 0 if sp is None else len(sp.stamps)
+    j = 0
+    n_st = 0 if st is None else len(st.stamps)
+    for lo in range(0, max(n_st, *(len(c.stamps) for c in columns.values())), an.block):
+        if st is not None and lo < n_st:
+            hi = min(n_st, lo + an.block)
+            if sp is not None:
+                j1 = int(np.searchsorted(sp.stamps, st.stamps[hi - 1], side="right"))
+                for a in range(j, j1, an.block):
+                    an._block_setpoint(sp.block(a, min(j1, a + an.block)))
+                j = j1
+            an._block_state(st.block(lo, hi))
+        for b in ("command", "tcp_deviation"):
+            tc = columns.get(b)
+            if tc is not None and lo < len(tc.stamps):
+                getattr(an, f"_block_{b}")(tc.block(lo, min(len(tc.stamps), lo + an.block)))
+    if sp is not None:
+        for a in range(j, n_sp, an.block):
+            an._block_setpoint(sp.block(a, min(n_sp, a + an.block)))
+    an.finish()
     res = {"bag": None, "complete": True, "truncated": False, "read_error": None, **an.result()}
     fr = _frf_result(an)
     res["frf"] = fr

@@ -86,7 +86,7 @@ def simulate_prescribed(p: GantryParams, motion: AxisMotion, t_end: float, h: fl
         M, Mqg = Mf[3:, 3:], Mf[3:, :3]
         blocks, b = S.joint_eval(gm, am, p.gravity)
         Kq = S.k_inertial(gm, am, p.gravity)[3:]
-        for blk, Ki in zip(S._blk, blocks):
+        for blk, Ki in zip(S.joint_slices, blocks):
             Kq[blk] += Ki
         Cq = S.coriolis(gm, vm)[3:] + np.diag(c)
         f = -Mqg @ am - b

@@ -553,7 +553,7 @@ def plot_coupling(res: CouplingResult, path: str) -> None:
 def _main(argv: Sequence[str] | None = None) -> int:
     import argparse
 
-    from feed_axis_sim.models.gantry_params import GantryConfig
+    from feed_axis_sim.sim.gantry_config import GantryConfig
     from feed_axis_sim.params import load_parameter_file
     ap = argparse.ArgumentParser(prog="python -m feed_axis_sim.analysis.gantry_studies",
                                  description="text reports of the gantry studies (seed paper 002)")

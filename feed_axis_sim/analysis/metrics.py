@@ -12,7 +12,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["columns", "run_metrics", "record_metrics", "RUN_METRIC_KEYS"]
+__all__ = ["columns", "run_metrics", "record_metrics", "batch_metrics", "RUN_METRIC_KEYS"]
 
 #: the keys :func:`run_metrics` can return besides ``samples`` (per axis where a list)
 RUN_METRIC_KEYS = ("following_error_peak_m", "following_error_rms_m", "following_error_final_m",
@@ -72,3 +72,13 @@ def record_metrics(records: Mapping[str, Sequence[Any]], cfg: Any) -> dict[str, 
     """:func:`run_metrics` of a batch run: ``records`` of ``simulate(cfg)`` (topic -> records)."""
     from feed_axis_sim.analysis.analyzer import analyze_records
     return run_metrics(analyze_records(records, cfg).result)
+
+
+def batch_metrics(res: Any, cfg: Any) -> dict[str, Any]:
+    """:func:`run_metrics` of ``simulate(cfg)``'s result: over the compiled loop's columns where
+    it ran (the same analysis, no record built), else over its records."""
+    if getattr(res, "batch", None) is None:
+        return record_metrics(res.records, cfg)
+    from feed_axis_sim.analysis.analyzer import TopicColumns, analyze_columns
+    cols = {t: TopicColumns(**c) for t, c in res.batch.columns().items()}
+    return run_metrics(analyze_columns(cols, cfg).result)

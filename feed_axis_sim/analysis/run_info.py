@@ -61,8 +61,12 @@ def bag_run_info(path: str | Path) -> RunInfo:
 
 
 def config_run_info(cfg: Any, clock_mode: str = "batch") -> RunInfo:
-    """The run description a batch run of ``cfg`` (a RunConfig) writes into its bag."""
-    from feed_axis_sim.bag.writer import run_info
-    from feed_axis_sim.params import to_plain
-    return RunInfo.from_custom_data(run_info(cfg.machine, clock_mode, cfg.sections, to_plain(cfg.rates),
-                                             [], cfg.source))
+    """The run description a batch run of ``cfg`` (a RunConfig) writes into its bag, as its
+    bag's reader would parse it (rates and parameters as plain YAML values), without the
+    YAML round trip (a sweep analyses thousands of runs); ``custom_data`` holds the scalar
+    entries only."""
+    from feed_axis_sim.params import plain_values, to_plain
+    return RunInfo(machine=cfg.machine, clock_mode=clock_mode, rates=plain_values(to_plain(cfg.rates)),
+                   parameters=plain_values(cfg.sections),
+                   custom_data={"feed_axis_sim.machine": cfg.machine, "feed_axis_sim.clock_mode": clock_mode,
+                                "feed_axis_sim.parameter_file": cfg.source})

@@ -21,8 +21,11 @@ from feed_axis_sim.models.ballscrew_axis import (SPRING_NAMES, BallScrewAxis, Ba
                                                  spring_deformation_matrix)
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["ModalResult", "modal_analysis", "identify_support_stiffness", "stiffness_sensitivity",
+__all__ = ["LUMPED_SPRINGS", "ModalResult", "modal_analysis", "identify_support_stiffness", "stiffness_sensitivity",
            "F1_PAPER_HZ", "STIFFNESS_PARAMETERS"]
+
+#: the five lumped springs of eqs. (3), (5), (9), (12), (14) (Fig. 9 order)
+LUMPED_SPRINGS = ("k12T", "k23T", "k0A", "k12A", "k23A")
 
 #: first natural frequency with the nut at mid-stroke, paper Section 5 and Fig. 7
 F1_PAPER_HZ = 152.0

@@ -42,7 +42,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.optimize
 
-from feed_axis_sim.analysis.servo_studies import (TABLE1, _servo_machine, cost_function, cycle_setpoints,
+from feed_axis_sim.analysis.servo_studies import (TABLE1, servo_machine, cost_function, cycle_setpoints,
                                                   loop_spectral_radius, run_closed_loop_many)
 from feed_axis_sim.params import RunConfig, parse_run_config, set_by_name
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
@@ -224,8 +224,8 @@ def evaluate(cfg: RunConfig, candidates: Sequence[Unknowns], kv_per_min: Sequenc
     its own cycle. The plant is ``cfg``'s (one set of node matrices for all rows).
     ``alternatives`` adds the other readings of the definitions (:class:`Table1Model`).
     """
-    base = _servo_machine(cfg)
-    machines = [_servo_machine(table1_config(cfg, u)) for u in candidates]
+    base = servo_machine(cfg)
+    machines = [servo_machine(table1_config(cfg, u)) for u in candidates]
     fs = base.cfg.rates.control_hz
     N = max(int(round(m.duration * fs)) for m in machines)
     kv = np.asarray(kv_per_min, dtype=float)
@@ -346,7 +346,7 @@ def fit_table1(cfg: RunConfig, start: Unknowns, *, readings: Readings = Readings
     residuals come with the fit.
     """
     t0 = time.perf_counter()
-    base = _servo_machine(cfg)
+    base = servo_machine(cfg)
     lo, hi = _bounds(base, start.fitted())
     cache: dict[bytes, tuple[np.ndarray, np.ndarray, Table1Model]] = {}
     count = [0]
@@ -391,7 +391,7 @@ def table1_fit_at(cfg: RunConfig, u: Unknowns, *, readings: Readings = Readings(
 
 def unknowns_of(cfg: RunConfig) -> Unknowns:
     """The :class:`Unknowns` a parameter file holds (its first move and k_FF)."""
-    m = _servo_machine(cfg)
+    m = servo_machine(cfg)
     _, _, x_from, x_to = m.cycle.moves()[0]
     sp, g = m.params.setpoint, m.params.controller
     return Unknowns(x_to - x_from, sp.v_max, sp.a_max, sp.j_max, g.k_FF, sp.initial_dwell, g.k_p)
@@ -472,12 +472,12 @@ def report_table1(cfg: RunConfig, fit: Table1Fit, path: str | Path | None = None
     values.update({Unknowns.PARAMETERS[n]: float(getattr(fit.unknowns, n)) for n in fit.unknowns.fitted()
                    if n != "travel"})
     fitted_cfg = table1_config(cfg, fit.unknowns)
-    g = _servo_machine(fitted_cfg).params.controller
+    g = servo_machine(fitted_cfg).params.controller
     if fit.unknowns.k_i is None:
         values["controller.k_i (k_p / the file's integral time)"] = g.k_i
     values["energy scale s (paper kJ / model kJ)"] = s
     # the fitted loop is stable over the sweep (the paper's loop, command k over period k)
-    mach = _servo_machine(fitted_cfg)
+    mach = servo_machine(fitted_cfg)
     for kv in (KV[0], KV[-1]):
         rows.append({"target": f"spectral radius of the sampled loop at kv {kv:.0f} (< 1: stable)", "paper": 1.0,
                      "model": loop_spectral_radius(mach, 0, kv_per_min=kv)})

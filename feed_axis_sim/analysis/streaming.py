@@ -57,6 +57,26 @@ class SeqTracker:
         if len(self._order) > self.window:          # bounded memory
             self._recent.discard(self._order.popleft())
 
+    def add_run(self, lo: int, hi: int) -> None:
+        """Account for the numbers lo .. hi - 1 arrived in order (as :meth:`add` of each)."""
+        for seq in range(lo, min(hi, lo + 1)):
+            self.add(seq)                   # the first: gaps and order against what came before
+        lo += 1
+        if hi <= lo:
+            return
+        if self.high is not None and lo <= self.high:
+            for seq in range(lo, hi):       # not a plain continuation: one by one
+                self.add(seq)
+            return
+        self.received += hi - lo
+        self.unique += hi - lo
+        self.high = hi - 1
+        keep = range(max(lo, hi - self.window), hi)
+        self._order.extend(keep)
+        self._recent.update(keep)
+        while len(self._order) > self.window:
+            self._recent.discard(self._order.popleft())
+
     def result(self, expected: int | None = None) -> dict[str, Any]:
         """The counts as a JSON-able dict; with ``expected`` (the number the stream should hold,
         seq 0 .. expected - 1) also ``missing_at_end``, the numbers after the last one received."""

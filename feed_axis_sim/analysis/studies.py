@@ -54,7 +54,7 @@ def _plot(fn: Callable[[Any, str], object], result: Any, plot_dir: str, name: st
 
 
 def _gantry_params(cfg: RunConfig) -> GantryParams:
-    from feed_axis_sim.models.gantry_params import GantryConfig
+    from feed_axis_sim.sim.gantry_config import GantryConfig
     plant: GantryParams = GantryConfig.from_mapping(cfg.sections).plant
     return plant
 

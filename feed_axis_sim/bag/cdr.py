@@ -11,7 +11,7 @@ from __future__ import annotations
 import struct
 
 from feed_axis_sim.bag.errors import BagError
-from feed_axis_sim.sim.timebase import to_ns
+from feed_axis_sim.basics.timebase import to_ns
 
 __all__ = ["CDR_BE", "CDR_LE", "CdrError", "little_endian", "header_stamp_ns", "header_stamp_seq",
            "ENCAPSULATION_NAMES"]

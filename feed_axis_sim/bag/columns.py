@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from feed_axis_sim.bag.cdr import CDR_LE, little_endian
-from feed_axis_sim.sim.timebase import NS_PER_S, to_ns
+from feed_axis_sim.basics.timebase import NS_PER_S, to_ns
 
 __all__ = ["CdrLayout", "ColumnBlock", "RawMessage", "BlockDecoder", "stamp_of", "columns_of",
            "UnsupportedLayout"]

@@ -14,7 +14,7 @@ from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian
 from feed_axis_sim.bag.columns import RawMessage, stamp_of
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.typestore import BagTypes, typestore
-from feed_axis_sim.params import load_yaml
+from feed_axis_sim.basics.rosyaml import load_ros_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
            "ReadState", "mcap_file", "iter_bag", "iter_payloads", "bag_custom_data"]
@@ -41,7 +41,7 @@ class RecordedRun:
     @property
     def parameters(self) -> dict[str, Any]:
         """The run's parameter sections, parsed from the recorded YAML ({} when absent)."""
-        return dict(load_yaml(self.info.get("feed_axis_sim.parameters", "{}")) or {})
+        return dict(load_ros_yaml(self.info.get("feed_axis_sim.parameters", "{}")) or {})
 
 
 def _custom_data(path: Path) -> dict[str, str]:

@@ -1,4 +1,4 @@
-"""The field plan between the core's records (:mod:`feed_axis_sim.sim.records`) and messages.
+"""The field plan between the core's records (:mod:`feed_axis_sim.basics.records`) and messages.
 
 A record's fields but ``stamp_ns`` (which goes into ``header.stamp``) are the message's
 fields of the same names; each is one of four kinds, read from the record class's
@@ -15,7 +15,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from feed_axis_sim.sim.timebase import stamp_of
+from feed_axis_sim.basics.timebase import stamp_of
 
 __all__ = ["FieldKind", "field_plan", "record_items", "message_to_record"]
 
@@ -69,7 +69,7 @@ def message_to_record(msg: Any, rec_cls: type) -> Any:
     msg : object
         A rosbags message with a ``std_msgs/Header header`` and the record's field names.
     rec_cls : type
-        A record class of :mod:`feed_axis_sim.sim.records`.
+        A record class of :mod:`feed_axis_sim.basics.records`.
     """
     kw: dict[str, Any] = {"stamp_ns": stamp_of(msg)}
     for name, kind in field_plan(rec_cls):

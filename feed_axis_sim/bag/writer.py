@@ -25,7 +25,7 @@ from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw
 from feed_axis_sim.bag.record_fields import FieldKind, record_items
 from feed_axis_sim.bag.typestore import typestore
-from feed_axis_sim.sim.timebase import split_ns
+from feed_axis_sim.basics.timebase import split_ns
 
 __all__ = ["BagWriter", "run_info", "record_to_message", "repair", "check_record_dir", "CHUNK_SIZE",
            "ROSBAG2_VERSION"]
@@ -64,7 +64,7 @@ def _plain(v: Any) -> Any:
 
 
 def record_to_message(ts: Any, msgtype: str, record: Any) -> Any:
-    """A rosbags message object of ``msgtype`` from a record of :mod:`feed_axis_sim.sim.records`.
+    """A rosbags message object of ``msgtype`` from a record of :mod:`feed_axis_sim.basics.records`.
 
     The fields follow :func:`~feed_axis_sim.bag.record_fields.field_plan`; rosbags takes
     float64 arrays as numpy arrays and string arrays as lists.
@@ -90,7 +90,7 @@ class BagWriter:
     Topics are declared up front (name -> message type); each type's schema is the
     ``ros2msg`` definition rosbags generates from the project's typestore, each channel's
     encoding ``cdr``, so ``ros2 bag``, rosbags and the mcap tools read the bag.
-    ``write_record`` serialises a record of :mod:`feed_axis_sim.sim.records`; ``write_cdr``
+    ``write_record`` serialises a record of :mod:`feed_axis_sim.basics.records`; ``write_cdr``
     stores CDR bytes as received (the recorder node need not deserialise).
 
     Parameters

@@ -36,7 +36,7 @@ DRIVE_FOLLOWING, DRIVE_BRAKING, DRIVE_HALTED = 0, 1, 2
 
 class KinematicRecord(Protocol):
     """A frozen dataclass record with per-axis ``position`` [m], ``velocity`` [m/s] and
-    ``acceleration`` [m/s^2] (a :class:`feed_axis_sim.sim.records.SetpointSample`)."""
+    ``acceleration`` [m/s^2] (a :class:`feed_axis_sim.basics.records.SetpointSample`)."""
 
     __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 

@@ -315,7 +315,8 @@ class GantryStructure:
             self._tab_off = {m: np.repeat(np.arange(3) * self._tab_n**2, m) for m in (4, 8)}
             self._tab_span = {m: np.repeat([ti.span for ti in t], m) for m in (4, 8)}
             self._tab_df = {m: np.repeat([ti.df for ti in t], m) for m in (4, 8)}
-        self._blk = [np.ix_(c, c) for c in self.cols]
+        #: index of each joint's block in the 15 joint coordinates (their stiffness blocks add there)
+        self.joint_slices = [np.ix_(c, c) for c in self.cols]
         self._blk_rows = [np.ix_(c + 3, c) for c in self.cols]
 
     def carriage_loads(self, g: FloatArray, a: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -561,6 +562,6 @@ class GantryStructure:
     def joint_stiffness(self, g: FloatArray, a: FloatArray) -> FloatArray:
         """K_joint (18, 18) [N/m, N/rad, N m/rad], eq. (2) generalised to point springs; depends on g and g̈."""
         K = np.zeros((_NQ, _NQ))
-        for blk, Ki in zip(self._blk, self.joint_blocks(g, a)):
+        for blk, Ki in zip(self.joint_slices, self.joint_blocks(g, a)):
             K[blk] += Ki
         return K

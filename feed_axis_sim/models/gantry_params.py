@@ -2,9 +2,9 @@
 
 The structure (Table 1 masses, inertias and lever arms; the linear guides of the three joints;
 the axial stiffness of the screws; the joint damping of eq. 5) is :class:`GantryParams`, the
-``plant.*`` section of config/gantry.yaml; the three rigid-screw-equivalent servo drives with
-their cascade gains are :class:`GantryDrives` (``drives.*``); :class:`GantryConfig` is the whole
-file. All frozen dataclasses in SI units; the equations that use them are in
+``plant.*`` section of config/gantry.yaml; the three rigid-screw-equivalent servo drives are
+:class:`GantryDrives` (``drives.*`` less the controllers' gains, which
+:mod:`feed_axis_sim.sim.gantry_config` adds). All frozen dataclasses in SI units; the equations that use them are in
 :mod:`feed_axis_sim.models.gantry_dynamics` and :mod:`feed_axis_sim.models.gantry_plant`.
 """
 from __future__ import annotations
@@ -13,13 +13,12 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.models.hertz_contact import GuideParams
 from feed_axis_sim.params import build, spec
 
 __all__ = [
     "BodyParams", "GeometryParams", "GuidesParams", "DriveStiffnessParams", "DampingParams",
-    "GantryParams", "AxisDriveParams", "GantryDrives", "GantryConfig",
+    "GantryParams", "AxisDriveParams", "GantryDrives",
 ]
 
 
@@ -131,7 +130,8 @@ class GantryParams:
 
 @dataclass(frozen=True, kw_only=True)
 class AxisDriveParams:
-    """Rigid-screw-equivalent servo drive of one axis plus its cascade-controller gains."""
+    """Rigid-screw-equivalent servo drive of one axis (its controller's gains are the
+    machine's: :class:`feed_axis_sim.sim.gantry_config.GantryAxisDrive`)."""
 
     R: float = spec(unit="ohm", positive=True, doc="armature resistance")
     L: float = spec(unit="H", positive=True, doc="armature inductance")
@@ -142,7 +142,6 @@ class AxisDriveParams:
     p: float = spec(unit="m", positive=True, doc="screw lead")
     c_v: float = spec(0.0, unit="N s/m", min=0.0, doc="viscous friction on the axis")
     i_max: float = spec(unit="A", positive=True, doc="drive current limit (controller window)")
-    controller: CascadeGains = spec(doc="cascade P/PI gains (feed_axis_sim.control.cascade)")
 
     @property
     def h(self) -> float:
@@ -157,7 +156,7 @@ class AxisDriveParams:
 
 @dataclass(frozen=True, kw_only=True)
 class GantryDrives:
-    """drives.x / drives.y / drives.z in config/gantry.yaml."""
+    """The drives of X, Y and Z (drives.x / drives.y / drives.z in config/gantry.yaml)."""
 
     x: AxisDriveParams = spec()
     y: AxisDriveParams = spec()
@@ -172,19 +171,3 @@ class GantryDrives:
     def axis(self, j: int) -> AxisDriveParams:
         """The drive of axis j (0 X, 1 Y, 2 Z)."""
         return (self.x, self.y, self.z)[j]
-
-
-@dataclass(frozen=True, kw_only=True)
-class GantryConfig:
-    """The whole ``ros__parameters`` mapping of config/gantry.yaml."""
-
-    machine: str = spec("gantry", choices=("gantry",))
-    plant: GantryParams = spec(GantryParams())
-    drives: GantryDrives = spec()
-
-    @classmethod
-    def from_mapping(cls, mapping: Mapping[str, Any]) -> GantryConfig:
-        """The gantry's own sections of a parameter file (the run sections are the schedule's)."""
-        out: GantryConfig = build(cls, {k: v for k, v in mapping.items() if k in ("machine", "plant", "drives")}, "")
-        return out
-

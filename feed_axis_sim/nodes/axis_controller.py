@@ -25,8 +25,9 @@ from feed_axis_sim.sim.runtime.stale import StaleInputs
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
-from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
-from feed_axis_sim.sim.timebase import period_ns
+from feed_axis_sim.sim.machine import LimitedController, ResettableController, TunableController
+from feed_axis_sim.basics.records import CommandSample, StateSample, StatusSample
+from feed_axis_sim.basics.timebase import period_ns
 
 WATCHDOG_S = 0.01       # [s] realtime: how often silent inputs are looked for (a tenth of STALE_S)
 
@@ -52,9 +53,9 @@ class AxisController(SuiteNode):
         self.seq_setpoint = None if lockstep else SequenceCheck(resync_s=STALE_S)   # lockstep: the join
         self.loop = LoopTimer(period_ns(self.rates.control_hz), self.loop_time_ns)     # realtime: per state answered
         self.follow_run_status()
-        if hasattr(self.stage, "ctrl"):         # a cascade controller: gains change at runtime
+        if isinstance(self.stage, TunableController):      # a cascade controller: gains change at runtime
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.set_gains)
-        if hasattr(self.stage, "set_limits"):   # contour monitoring: its limits too
+        if isinstance(self.stage, LimitedController):      # contour monitoring: its limits too
             self.enable_runtime_parameters("limits", LimitsParams, self.stage.set_limits)
         self.alarm = DriveAlarm()       # commands saturated and in alarm, the latched alarm
         self.announce_ready_when([(self.pub_cmd, "command")], subs)
@@ -128,13 +129,13 @@ class AxisController(SuiteNode):
     def on_status(self, msg: Any) -> None:
         # the generator's run_control RESET (realtime): a drive alarm is acknowledged once the
         # axis stands at the setpoint the generator took over
-        if msg.node == "setpoint_generator" and msg.message.startswith("reset") and hasattr(self.stage, "request_reset"):
+        if msg.node == "setpoint_generator" and msg.message.startswith("reset") and isinstance(self.stage, ResettableController):
             self.stage.request_reset()
 
     def diagnostic_values(self) -> dict[str, Any]:
         vals = super().diagnostic_values()
-        if hasattr(self.stage, "ctrl"):
-            g = self.stage.ctrl.gains
+        if isinstance(self.stage, TunableController):
+            g = self.stage.gains
             vals.update(kv_per_min=g.kv_per_min, k_FF=g.k_FF, k_p=g.k_p, k_i=g.k_i)
         report = self.stage.report()
         vals.update(report)

@@ -17,11 +17,13 @@ import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.params import ParameterError
 from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.reader import iter_raw, topic_types
 from feed_axis_sim.nodes.qos import stream_qos
-from feed_axis_sim.sim.timebase import seconds, split_ns
+from feed_axis_sim.basics.timebase import seconds, split_ns
 
 
 def message_class(msgtype: str) -> type:
@@ -41,11 +43,11 @@ class BagPlayer(Node):
         self.with_clock = bool(self.declare_parameter("clock", False).value)
         self.wait = float(self.declare_parameter("wait", 2.0).value)
         if not self.bag:
-            raise BagError("bag_player needs the parameter 'bag' (the bag's folder)")
+            raise ParameterError("bag", "bag_player needs the bag's folder")
         if self.rate <= 0:
-            raise BagError(f"parameter 'rate' must be > 0, got {self.rate}")
+            raise ParameterError("rate", f"must be > 0, got {self.rate}")
         if self.wait < 0:
-            raise BagError(f"parameter 'wait' must be >= 0 s, got {self.wait}")
+            raise ParameterError("wait", f"must be >= 0 s, got {self.wait}")
         types = topic_types(self.bag)
         self.topics: list[str] = [t for t in types if not [x for x in topics if x] or t in topics]
         self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, stream_qos("lockstep"))
@@ -96,9 +98,12 @@ def main(args: list[str] | None = None) -> int:
             p.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
         node.destroy_node()
         return 0
+    except ParameterError as err:
+        print(f"[bag_player] error: {err}", file=sys.stderr)
+        return exit_codes.PARAMETER
     except BagError as err:
         print(f"[bag_player] error: {err}", file=sys.stderr)
-        return 2
+        return exit_codes.BAG
     except KeyboardInterrupt:
         return 0
     finally:

@@ -26,10 +26,10 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from feed_axis_sim.control.trajectory import MoveLimits, SetpointMux, TrajectoryError, plan_trajectory
-from feed_axis_sim.sim.records import SetpointSample, StatusSample
+from feed_axis_sim.basics.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
 from feed_axis_sim.typing import FloatArray
-from feed_axis_sim.sim.timebase import period_ns, seconds, stamp_of, to_ns
+from feed_axis_sim.basics.timebase import period_ns, seconds, stamp_of, to_ns
 
 #: the streams the cell watches: best effort, latest values
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)

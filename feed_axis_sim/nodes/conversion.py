@@ -1,6 +1,6 @@
 """Record <-> ROS message, bit-exact: the rclpy side of the field plan shared with the bag
 writer (:mod:`feed_axis_sim.bag.record_fields`), between the core's records
-(:mod:`feed_axis_sim.sim.records`) and the generated messages of the same field names."""
+(:mod:`feed_axis_sim.basics.records`) and the generated messages of the same field names."""
 from __future__ import annotations
 
 import array
@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from feed_axis_sim.bag.record_fields import FieldKind, field_plan, record_items
-from feed_axis_sim.sim.timebase import split_ns, stamp_of
+from feed_axis_sim.basics.timebase import split_ns, stamp_of
 
 __all__ = ["stamp_of", "msg_to_record", "record_to_msg"]
 
@@ -30,7 +30,7 @@ def msg_to_record(msg: Any, rec_cls: type) -> Any:
 
 
 def record_to_msg(rec: Any, msg_cls: type) -> Any:
-    """A ROS message from a record of :mod:`feed_axis_sim.sim.records` (same field names)."""
+    """A ROS message from a record of :mod:`feed_axis_sim.basics.records` (same field names)."""
     msg = msg_cls()
     msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(rec.stamp_ns)
     for name, kind, v in record_items(rec):

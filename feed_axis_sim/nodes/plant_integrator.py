@@ -36,9 +36,9 @@ from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
-from feed_axis_sim.sim.timebase import period_ns, seconds, split_ns
+from feed_axis_sim.basics.timebase import period_ns, seconds, split_ns
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
-from feed_axis_sim.sim.records import CommandSample, StateSample, StatusSample
+from feed_axis_sim.basics.records import CommandSample, StateSample, StatusSample
 
 
 #: [s] between the last peer's ready and tick 0

@@ -28,8 +28,8 @@ from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import LoopTimer
 from feed_axis_sim.sim.runtime.lookahead import Lookahead
 from feed_axis_sim.sim.runtime.pacing import SamplesDue
-from feed_axis_sim.sim.records import SetpointSample, StatusSample
-from feed_axis_sim.sim.timebase import NS_PER_S, period_ns, seconds, to_ns
+from feed_axis_sim.basics.records import SetpointSample, StatusSample
+from feed_axis_sim.basics.timebase import NS_PER_S, period_ns, seconds, to_ns
 
 
 class SetpointGenerator(SuiteNode):

@@ -25,14 +25,15 @@ from feed_axis_sim.nodes.qos import status_qos
 from feed_axis_sim.nodes.scheduling import REALTIME_CRITICAL, scheduling, set_realtime_priority
 from feed_axis_sim.params import RunConfig, parse_run_config, unflatten
 from feed_axis_sim.sim.inputs import SequenceCheck
-from feed_axis_sim.sim.machines import Machine, build_machine
-from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.sim.machine import Machine
+from feed_axis_sim.sim.machines import build_machine
+from feed_axis_sim.basics.records import StatusSample
 from feed_axis_sim.sim.runtime.notices import Notices
 from feed_axis_sim.sim.runtime.policy import newest_seq
 from feed_axis_sim.sim.runtime.run_end import RunEnd
 from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["FLUSH_S", "SuiteNode"]
 

@@ -18,8 +18,8 @@ from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.monitor.deviation import MonitorParams
 from feed_axis_sim.monitor.run_peaks import FollowingErrorPeak
-from feed_axis_sim.sim.records import StateSample
-from feed_axis_sim.sim.timebase import period_ns
+from feed_axis_sim.basics.records import StateSample
+from feed_axis_sim.basics.timebase import period_ns
 
 
 class TcpDeviationMonitor(SuiteNode):

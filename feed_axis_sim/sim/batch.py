@@ -6,7 +6,8 @@ from typing import Any, Callable
 
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
-from feed_axis_sim.sim.machines import Machine, build_machine, topic_types
+from feed_axis_sim.sim.machine import Machine
+from feed_axis_sim.sim.machines import build_machine, topic_types
 from feed_axis_sim.sim.schedule import BatchResult, run_batch
 
 __all__ = ["simulate", "bag_topics"]

@@ -13,9 +13,9 @@ from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.models.base import Plant
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
-from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.basics.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 if TYPE_CHECKING:     # the plant's module is imported when a gantry is built, not with the registry
     from feed_axis_sim.models.gantry_plant import GantryPlant
@@ -138,12 +138,13 @@ class GantryMachine:
     @staticmethod
     def parameter_classes() -> dict[str, type]:
         """The machine's sections of the parameter file and the class each is built as."""
-        from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams
-        return {"plant": GantryParams, "drives": GantryDrives, "setpoint": GantrySetpointParams,
+        from feed_axis_sim.models.gantry_params import GantryParams
+        from feed_axis_sim.sim.gantry_config import GantryDriveSection
+        return {"plant": GantryParams, "drives": GantryDriveSection, "setpoint": GantrySetpointParams,
                 "monitor": MonitorParams}
 
     def __init__(self, cfg: RunConfig) -> None:
-        from feed_axis_sim.models.gantry_params import GantryConfig
+        from feed_axis_sim.sim.gantry_config import GantryConfig
         s = cfg.sections
         self.cfg = cfg
         g = GantryConfig.from_mapping({k: s[k] for k in ("plant", "drives") if k in s})

@@ -33,9 +33,9 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from feed_axis_sim.sim.records import CommandSample, PulseTrainSample, SetpointSample, StateSample
+from feed_axis_sim.basics.records import CommandSample, PulseTrainSample, SetpointSample, StateSample
 from feed_axis_sim.sim.stages import speed_channels
-from feed_axis_sim.sim.timebase import period_ns
+from feed_axis_sim.basics.timebase import period_ns
 
 __all__ = ["InputCheck", "SequenceCheck"]
 

@@ -1,9 +1,5 @@
-"""Machines: each builds, from one validated parameter file, the four stages of the schedule.
-
-    setpoint stage  -> SetpointSample at setpoint tick j      (no state needed: may run ahead)
-    controller      -> CommandSample from (latest setpoint, state k)
-    plant           -> StateSample k; advance(x, command) over one control period
-    monitor         -> DeviationSample from (latest setpoint, state k)
+"""The registry of machines: each builds, from one validated parameter file, the four stages
+of the schedule (what a machine is: :mod:`.machine`).
 
 A node builds only the stage it runs; the batch schedule builds all four. Both call the same
 objects with the same numbers, which is why a lockstep run equals the batch run. This module
@@ -12,41 +8,16 @@ is the registry; each machine and its own stages live in their module (:mod:`.se
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Protocol
+from typing import Any
 
-from feed_axis_sim.params import RUN_KEYS, ParameterError, RunConfig, SchemaEntry, _suggest, run_schema
+from feed_axis_sim.params import RUN_KEYS, ParameterError, RunConfig, SchemaEntry, suggest, run_schema
 from feed_axis_sim.sim.gantry import GantryMachine
-from feed_axis_sim.sim.records import TOPIC_TYPES
+from feed_axis_sim.sim.machine import Machine
+from feed_axis_sim.basics.records import TOPIC_TYPES
 from feed_axis_sim.sim.servo_axis import ServoAxisMachine
 from feed_axis_sim.sim.stepper_stage import StepperStageMachine
 
-__all__ = ["MACHINE_CLASSES", "Machine", "build_machine", "machine_schema", "topic_types"]
-
-
-class Machine(Protocol):
-    """What the schedule and the nodes need of a machine: its run, its duration, its four stages."""
-
-    name: str
-    cfg: RunConfig
-    duration: float
-    #: message type and record class of the setpoint stream
-    setpoint_type: tuple[str, type]
-
-    def setpoint_stage(self) -> Any:
-        """A new setpoint stage: ``sample(j)`` gives the setpoint record of setpoint tick j."""
-
-    def controller_stage(self) -> Any:
-        """A new controller stage: ``update(setpoint, state)`` gives the CommandSample of the tick."""
-
-    def plant_stage(self) -> Any:
-        """A new plant stage: ``initial_state``, ``observe`` and ``advance`` over one control period."""
-
-    def monitor_stage(self) -> Any:
-        """A new monitor stage: ``update(setpoint, state, seq)`` gives the DeviationSample of a monitor tick."""
-
-    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> Any:
-        """N control ticks through the machine's compiled closed loop (a ``LoopBatch``), or
-        None: the batch runs the four stages tick by tick."""
+__all__ = ["MACHINE_CLASSES", "build_machine", "machine_schema", "topic_types"]
 
 
 MACHINE_CLASSES: dict[str, Any] = {"servo_axis": ServoAxisMachine, "stepper_stage": StepperStageMachine,
@@ -58,7 +29,7 @@ def check_sections(cfg: RunConfig, allowed: tuple[str, ...]) -> None:
     for key in cfg.sections:
         if key not in RUN_KEYS and key not in allowed:
             raise ParameterError(key, f"unknown section for machine {cfg.machine}"
-                                 + _suggest(key, RUN_KEYS + allowed))
+                                 + suggest(key, RUN_KEYS + allowed))
 
 
 def topic_types(machine: Machine) -> dict[str, tuple[str, type]]:

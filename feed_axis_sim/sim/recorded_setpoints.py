@@ -6,9 +6,9 @@ from typing import Any, Callable, TypeVar
 
 import numpy as np
 
-from feed_axis_sim.sim.records import SetpointSample
+from feed_axis_sim.basics.records import SetpointSample
 from feed_axis_sim.sim.stages import stamp_ns
-from feed_axis_sim.sim.timebase import seconds, to_ns
+from feed_axis_sim.basics.timebase import seconds, to_ns
 
 __all__ = ["RecordedSetpointStage", "own_or_recorded", "recorded_stage", "run_duration"]
 

@@ -17,16 +17,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Mapping, Protocol
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
-from feed_axis_sim.sim.machines import Machine
-from feed_axis_sim.sim.records import StateSample
+from feed_axis_sim.sim.machine import LoopBatch, Machine
+from feed_axis_sim.basics.records import StateSample
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["BatchResult", "LoopBatch", "run_batch", "run_stages", "tick_count", "TOPICS"]
+__all__ = ["BatchResult", "run_batch", "run_stages", "tick_count", "TOPICS"]
 
 #: the topics of a batch run, in schedule order
 TOPICS = ("setpoint", "state", "command", "tcp_deviation")
@@ -37,19 +37,6 @@ Sink = Callable[[str, Any], None]
 def tick_count(duration: float, rate_hz: int) -> int:
     """Ticks of a run of ``duration`` [s] at ``rate_hz`` [Hz]: round(duration * rate_hz)."""
     return int(round(duration * rate_hz))
-
-
-class LoopBatch(Protocol):
-    """A batch run that a machine's compiled loop made: its records per topic, built on demand."""
-
-    #: why the run stopped before its end (its records run up to there), or None
-    error: Exception | None
-
-    def records(self, topic: str) -> list[Any]:
-        """The records of ``topic`` in schedule order."""
-
-    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
-        """(topic, record) of every sample in the schedule's order."""
 
 
 class _LazyRecords(Mapping[str, list[Any]]):
@@ -81,6 +68,8 @@ class BatchResult:
     ticks: int
     wall_time_s: float
     records: Mapping[str, list[Any]] = field(default_factory=dict)     # topic -> its records (types differ)
+    #: the compiled loop's run (its columns), None for a run through the stages
+    batch: LoopBatch | None = None
 
     def states(self) -> FloatArray:
         """The plant states, shape (ticks, n_states), SI units of the machine's state names."""
@@ -107,7 +96,7 @@ def run_batch(machine: Machine, sink: Sink | None = None, keep: bool = True,
             sink(topic, rec)
     if batch.error is not None:
         raise batch.error
-    return BatchResult(machine.name, N, wall, _LazyRecords(batch) if keep else {t: [] for t in TOPICS})
+    return BatchResult(machine.name, N, wall, _LazyRecords(batch) if keep else {t: [] for t in TOPICS}, batch)
 
 
 def run_stages(machine: Machine, sink: Sink | None = None, keep: bool = True,

@@ -1,6 +1,7 @@
 """The ball-screw servo axis (seed 000): cycle setpoints, guard and cascade controller, plant, monitor."""
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -13,10 +14,10 @@ from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisPara
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
-from feed_axis_sim.sim.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.basics.records import TOPIC_TYPES, CommandSample, DeviationSample, SetpointSample, StateSample
 from feed_axis_sim.sim.servo_batch import ServoBatch, run_servo_loop
 from feed_axis_sim.sim.stages import DriveVelocityLoops, PlantStage, speed_channels, stamp_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["ServoAxisConfig", "ServoAxisMachine", "ServoControllerStage", "ServoMonitorStage", "ServoSetpointStage"]
 
@@ -24,8 +25,24 @@ __all__ = ["ServoAxisConfig", "ServoAxisMachine", "ServoControllerStage", "Servo
 class ServoSetpointStage:
     """The axis's own setpoints: the point-to-point cycle sampled at the setpoint rate."""
 
+    #: the samples of the cycles sampled last, (cycle parameters, rate, axis) -> samples 0 .. n - 1
+    _kept: "OrderedDict[tuple[Any, ...], list[SetpointSample]]" = OrderedDict()
+    KEPT = 8
+
     def __init__(self, cycle: Cycle, rate_hz: int, axis: str) -> None:
         self.cycle, self.rate_hz, self.axis = cycle, rate_hz, (axis,)
+
+    def samples(self, n: int) -> list[SetpointSample]:
+        """Samples 0 .. n - 1, as :meth:`sample` gives them. A cycle is a pure function of its
+        parameters and rate, so the samples are kept for the next stage of the same cycle (the
+        runs of a sweep or a study share them; records are frozen)."""
+        key = (self.cycle.params, self.rate_hz, self.axis)
+        have = self._kept.pop(key, [])
+        have.extend(self.sample(j) for j in range(len(have), n))
+        self._kept[key] = have
+        while len(self._kept) > self.KEPT:
+            self._kept.popitem(last=False)
+        return have[:n]
 
     def sample(self, j: int) -> SetpointSample:
         """Setpoint tick j: the cycle's position [m], velocity [m/s], acceleration [m/s^2] at its stamp."""
@@ -49,6 +66,11 @@ class ServoControllerStage:
         self.saturations = 0
         self.resets = 0
         self._reset_ticks = 0
+
+    @property
+    def gains(self) -> CascadeGains:
+        """The cascade's gains in use."""
+        return self.ctrl.gains
 
     def set_gains(self, gains: CascadeGains) -> None:
         """New gains from the next tick on; the integrator state is kept (bumpless)."""
@@ -213,9 +235,13 @@ class ServoAxisMachine:
     def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> ServoBatch | None:
         """N control ticks through the compiled closed loop (:mod:`.servo_loop`); None where the
         drive closes the velocity loop (the batch then runs the stages tick by tick)."""
-        if self.cfg.rates.velocity_periods:
+        rates = self.cfg.rates
+        if rates.velocity_periods:
             return None
-        return run_servo_loop(self, N, progress)
+        gen, d_sp = self.setpoint_stage(), rates.divider(rates.setpoint_hz)
+        n = (N + d_sp - 1) // d_sp
+        samples = gen.samples(n) if isinstance(gen, ServoSetpointStage) else [gen.sample(j) for j in range(n)]
+        return run_servo_loop(self, N, samples, progress)
 
     def monitor_stage(self) -> ServoMonitorStage:
         """A new monitor stage with fresh statistics."""

@@ -11,9 +11,9 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeParams
-from feed_axis_sim.sim.records import CommandSample, DeviationSample, SetpointSample, StateSample
+from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.sim.servo_loop import ServoLoop, ServoLoopResult
-from feed_axis_sim.sim.timebase import period_ns
+from feed_axis_sim.basics.timebase import period_ns
 
 __all__ = ["ServoBatch", "run_servo_loop"]
 
@@ -49,8 +49,8 @@ class ServoBatch:
         """The setpoint records of the run's setpoint ticks."""
         return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
 
-    def state(self) -> list[StateSample]:
-        """State record k of every control tick (``PlantStage.observe``'s numbers)."""
+    def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
+        """State record k of every control tick (``PlantStage.observe``'s numbers), k = lo .. hi - 1."""
         assert self.res.x is not None
         X = self.res.x[:, :, 0]
         i_a, w, u = X[:, 12], X[:, 6], self.res.u[:, 0]
@@ -59,7 +59,7 @@ class ServoBatch:
         E, p = self.res.energy[:, 0], self.period
         return [StateSample(k * p, k, self.name, X[k].copy(), pos[k:k + 1].copy(), vel[k:k + 1].copy(),
                             w[k:k + 1].copy(), i_a[k:k + 1].copy(), torque[k:k + 1].copy(), X[k, 5:6].copy(),
-                            power[k:k + 1].copy(), E[k:k + 1].copy()) for k in range(self.N)]
+                            power[k:k + 1].copy(), E[k:k + 1].copy()) for k in range(lo, self.N if hi is None else hi)]
 
     def command(self) -> list[CommandSample]:
         """Command record k of every control tick (``ServoControllerStage.update``'s numbers)."""
@@ -75,6 +75,37 @@ class ServoBatch:
         return [DeviationSample(m * p, m, (nom[m], 0.0, 0.0), (act[m], 0.0, 0.0), (dev[m], 0.0, 0.0),
                                 (fol[m], 0.0, 0.0), (struct[m], 0.0, 0.0), (peak[m], 0.0, 0.0), (rms[m], 0.0, 0.0),
                                 tol, breach[m] != 0.0) for m in range((self.N + d - 1) // d)]
+
+    def columns(self) -> dict[str, dict[str, Any]]:
+        """topic -> its stamps [ns], first record and the fields an analysis reads, as columns
+        (float64, the values of the records' fields)."""
+        r, N, p = self.res, self.N, self.period
+        X = r.x[:N, :, 0] if r.x is not None else np.zeros((N, 13))
+        i_a, w = X[:, 12], X[:, 6]
+        sp = self.setpoint()
+        n_m = (N + self.d_mon - 1) // self.d_mon
+        mon = r.monitor[:n_m, :, 0]
+        zeros = np.zeros(n_m)
+        return {
+            "setpoint": {"stamps": np.array([s.stamp_ns for s in sp], dtype=np.int64), "first": sp[0],
+                         "cols": {"position": np.array([s.position for s in sp], dtype=float),
+                                  "velocity": np.array([s.velocity for s in sp], dtype=float)}},
+            "state": {"stamps": np.arange(N, dtype=np.int64) * p, "first": self.state_at(0),
+                      "cols": {"axis_position": (self.h_screw * X[:, 0] if self.encoder else X[:, 5])[:, None],
+                               "load_position": X[:, 5:6], "axis_velocity": (self.h_screw * w)[:, None],
+                               "motor_current": X[:, 12:13], "motor_torque": (self.k_T * i_a)[:, None],
+                               "electrical_power": (r.u[:N, 0] * i_a)[:, None], "energy_motoring": r.energy[:N]}},
+            "command": {"stamps": np.arange(N, dtype=np.int64) * p, "first": None,
+                        "cols": {"voltage": r.V[:N], "saturated": r.saturated[:N, 0].astype(float),
+                                 "drive_state": r.drive_state[:N, 0].astype(float)}},
+            "tcp_deviation": {"stamps": np.arange(n_m, dtype=np.int64) * p * self.d_mon, "first": None,
+                              "cols": {"deviation": np.column_stack([mon[:, 3], zeros, zeros]),
+                                       "tolerance": np.full(n_m, self.tolerance), "breach": mon[:, 7].copy()}},
+        }
+
+    def state_at(self, k: int) -> StateSample:
+        """State record k alone."""
+        return self.state(k, k + 1)[0]
 
     def records(self, topic: str) -> list[Any]:
         """The records of ``topic`` (setpoint, state, command, tcp_deviation)."""
@@ -103,13 +134,13 @@ def setpoint_columns(samples: list[Any]) -> np.ndarray:
     return out
 
 
-def run_servo_loop(machine: Any, N: int, progress: Callable[[int, int], None] | None = None) -> ServoBatch:
+def run_servo_loop(machine: Any, N: int, samples: list[Any],
+                   progress: Callable[[int, int], None] | None = None) -> ServoBatch:
     """N control ticks of a servo-axis machine (:class:`~.servo_axis.ServoAxisMachine`) through
-    the compiled loop, with its own setpoint stage, guard, limits, monitor and command delay."""
+    the compiled loop, with its guard, limits, monitor and command delay, on the setpoint
+    stage's ``samples`` (at least one per setpoint tick)."""
     rates, pp = machine.cfg.rates, machine.params
     d_sp, d_mon = rates.divider(rates.setpoint_hz), rates.divider(rates.monitor_hz)
-    gen = machine.setpoint_stage()
-    samples: list[SetpointSample] = [gen.sample(j) for j in range((N + d_sp - 1) // d_sp)]
     plant, m, T = machine.plant_model, pp.plant.motor, rates.control_period
     law = CascadeParams.of(pp.controller, pp.plant.h, T, m.R, m.k_e, m.i_max)
     loop = ServoLoop(plant, law, rates.plant_substeps, rates.plant_step, rates.command_delay_ticks, d_sp, d_mon,

@@ -10,8 +10,8 @@ import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeController, CascadeGains
 from feed_axis_sim.models.base import Plant
-from feed_axis_sim.sim.records import CommandSample, StateSample
-from feed_axis_sim.sim.timebase import tick_stamp_ns
+from feed_axis_sim.basics.records import CommandSample, StateSample
+from feed_axis_sim.basics.timebase import tick_stamp_ns
 
 __all__ = ["DriveVelocityLoops", "PlantStage", "speed_channels", "stamp_ns"]
 

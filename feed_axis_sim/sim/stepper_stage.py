@@ -11,9 +11,9 @@ from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
-from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
+from feed_axis_sim.basics.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["PulseSetpointParams", "StepperDriverStage", "StepperMonitorStage", "StepperSetpointStage",
            "StepperStageMachine"]

@@ -64,7 +64,7 @@ def _stepper(job: RestartJob) -> dict[str, Any]:
 
 def _gantry(job: RestartJob) -> dict[str, Any]:
     from feed_axis_sim.analysis.gantry_studies import identify_gantry
-    from feed_axis_sim.models.gantry_params import GantryConfig
+    from feed_axis_sim.sim.gantry_config import GantryConfig
     p = GantryConfig.from_mapping(job.sections).plant
     r = identify_gantry(p, seed=job.seed + job.r)
     return {"start": {"differential_evolution_seed": job.seed + job.r}, "cost": float(r.max_abs_residual_pct),

@@ -5,7 +5,7 @@ The functions here are the only sweep code that runs on a Dask worker. They take
 worker with this package installed can run them. A variant is built as the command line
 builds a run (the base mapping, the variant's values set by dotted name, the schema's
 validation) and runs the code the nodes run: :func:`feed_axis_sim.sim.batch.simulate` and
-:func:`feed_axis_sim.analysis.metrics.record_metrics` (the analysis ``launch`` and ``analyze``
+:func:`feed_axis_sim.analysis.metrics.batch_metrics` (the analysis ``launch`` and ``analyze``
 run on a bag), or the study's own function.
 
 A variant that diverges, is refused or raises becomes a row with its status and error; it
@@ -28,7 +28,7 @@ from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.params import ParameterError, RunConfig, flatten, parse_run_config, unflatten
 
 if TYPE_CHECKING:
-    from feed_axis_sim.sim.machines import Machine
+    from feed_axis_sim.sim.machine import Machine
 
 __all__ = ["Job", "run_chunk", "variant_config", "run_metric_names", "KV_METRICS", "KV_PARAMETER",
            "TIMING_KEYS", "flatten_result", "select_metrics", "kv_costs"]
@@ -163,9 +163,9 @@ def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str
     try:
         cfg = variant_config(base_flat, values, job.source)
         if job.kind == "run":
-            from feed_axis_sim.analysis.metrics import record_metrics
+            from feed_axis_sim.analysis.metrics import batch_metrics
             from feed_axis_sim.sim.batch import simulate
-            metrics = flatten_run_metrics(record_metrics(simulate(cfg).records, cfg), cfg.ros.joint_names)
+            metrics = flatten_run_metrics(batch_metrics(simulate(cfg), cfg), cfg.ros.joint_names)
         else:
             from feed_axis_sim.analysis import studies
             metrics = flatten_result(studies.run(job.study or "", cfg))
@@ -178,11 +178,11 @@ def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str
 def _kv_rows(job: Job, base_flat: Mapping[str, Any], variants: Sequence[tuple[int, dict[str, Any]]]) -> list[dict[str, Any]]:
     """The kv sweep's rows for variants that differ in kv alone, stepped together (R rows);
     when the R-row run diverges, each row alone, so that only the diverging ones fail."""
-    from feed_axis_sim.analysis.servo_studies import _servo_machine, kv_sweep
+    from feed_axis_sim.analysis.servo_studies import servo_machine, kv_sweep
     t0 = time.perf_counter()
     try:
         cfg = variant_config(base_flat, variants[0][1], job.source)
-        machine = _servo_machine(cfg)
+        machine = servo_machine(cfg)
         kvs = [float(v[KV_PARAMETER]) for _, v in variants]
         rows, _, _ = kv_sweep(machine, kvs)
     except DivergenceError as err:

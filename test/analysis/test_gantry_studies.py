@@ -17,7 +17,7 @@ from feed_axis_sim.analysis.gantry_studies import (COUPLING_BANDS_UM, COUPLING_W
                                                    coupling_verdict, format_coupling, format_modes, gantry_coupling,
                                                    gantry_modes, identify_gantry, plot_coupling, plot_modes)
 from feed_axis_sim.analysis.gantry_modal import modes
-from feed_axis_sim.models.gantry_params import GantryConfig
+from feed_axis_sim.sim.gantry_config import GantryConfig
 from feed_axis_sim.params import load_parameter_file
 
 CFG = Path(__file__).resolve().parents[2] / "config" / "gantry.yaml"

@@ -20,7 +20,7 @@ from feed_axis_sim.analysis.streaming import Decimator, SeqTracker
 from feed_axis_sim.bag.columns import BlockDecoder, RawMessage
 from feed_axis_sim.params import load_run_config, parse_run_config, set_by_name
 from feed_axis_sim.sim.batch import simulate
-from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.basics.records import StatusSample
 
 ROOT = Path(__file__).resolve().parents[2]
 SERVO = ROOT / "config" / "servo_axis.yaml"
@@ -470,7 +470,7 @@ def test_not_a_bag_is_a_bag_error(tmp_path):
 
 def test_three_axes_are_analysed_per_axis():
     """Per-axis arrays (X, Y, Z) of synthetic records with known moves and energy, through the same code."""
-    from feed_axis_sim.sim.records import DeviationSample, SetpointSample, StateSample
+    from feed_axis_sim.basics.records import DeviationSample, SetpointSample, StateSample
     n, ax = 2000, ("x", "y", "z")
     t = np.arange(n) * 1e-3
     sp_pos = np.stack([0.1 * np.clip(t - 0.2, 0, 0.5), 0.05 * np.clip(t - 0.4, 0, 0.5), 0 * t], axis=1)

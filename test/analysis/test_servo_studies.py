@@ -155,7 +155,7 @@ ROWS_KV_FF = ((625.0, 1.0), (1825.0, 0.97), (6025.0, 0.77))
 def test_each_row_of_the_r_row_loop_equals_a_scalar_batch_run(servo_cfg, sweep):
     # the dwell, the start of the move and its arrival at the end of stroke (1.145 s)
     short = _with(servo_cfg, duration=1.2)
-    base = S._servo_machine(short)
+    base = S.servo_machine(short)
     N = int(round(base.duration * base.cfg.rates.control_hz))
     xs, vs = S.cycle_setpoints(base, N)
     kv, k_ff = (np.array(c) for c in zip(*ROWS_KV_FF))
@@ -308,7 +308,7 @@ def _hunting_um(machine, delay: int, k_p: float, k_i: float, seconds: float = 3.
     """Peak |x - x_set| [um] over the last second of a 10 um position step at standstill,
     the full nonlinear plant (friction included), with command k applied over period k + delay."""
     import dataclasses
-    from feed_axis_sim.sim.records import SetpointSample
+    from feed_axis_sim.basics.records import SetpointSample
     plant, ctrl = machine.plant_stage(), machine.controller_stage()
     ctrl.set_gains(dataclasses.replace(ctrl.ctrl.gains, k_p=k_p, k_i=k_i))
     hz = machine.cfg.rates.control_hz

@@ -145,7 +145,7 @@ def test_shipped_file_residuals_both_halves(shipped):
 
 
 def test_fitted_loop_is_stable_over_the_sweep(table1_cfg):
-    m = S._servo_machine(table1_cfg)
+    m = S.servo_machine(table1_cfg)
     for kv in (625.0, 6025.0):                     # Table 1's range
         assert S.loop_spectral_radius(m, 0, kv_per_min=kv) < 0.999
 

@@ -18,7 +18,7 @@ from feed_axis_sim.bag.reader import ReadState, iter_bag, iter_mcap_raw, iter_pa
 from feed_axis_sim.bag.record_fields import FieldKind, field_plan, message_to_record
 from feed_axis_sim.bag.typestore import typestore
 from feed_axis_sim.bag.writer import BagWriter, record_to_message, repair
-from feed_axis_sim.sim.records import (CommandSample, DeviationSample, PulseTrainSample, SetpointSample,
+from feed_axis_sim.basics.records import (CommandSample, DeviationSample, PulseTrainSample, SetpointSample,
                                        StateSample, StatusSample)
 
 N = 60

@@ -74,7 +74,7 @@ def test_the_servo_controller_takes_a_reset_at_a_setpoint_near_the_standing_axis
     """A batch loop trips contour monitoring (current limit 1 A), halts; a reset request is
     taken only while the setpoint is within the contour limit of the standing axis, and only
     within RESET_WINDOW_S; then the drive follows again (drive_state 0, the alarm gone)."""
-    from feed_axis_sim.sim.records import SetpointSample
+    from feed_axis_sim.basics.records import SetpointSample
     cfg = _servo(servo_cfg, plant__motor__i_max=1.0, duration=1.5)
     m = build_machine(cfg)
     plant, ctrl = m.plant_stage(), m.controller_stage()
@@ -142,7 +142,7 @@ def test_unstable_gains_diverge_with_a_message_naming_what_to_change(servo_confi
 
 def test_extrapolate_continues_the_setpoints_motion_and_stops_on_request():
     from feed_axis_sim.control.guard import extrapolate
-    from feed_axis_sim.sim.records import SetpointSample
+    from feed_axis_sim.basics.records import SetpointSample
     sp = SetpointSample(0, 0, ("x", "y"), (0.1, 0.2), (0.05, -0.1), (2.0, 0.0))
     ahead = extrapolate(sp, 0.02)
     assert ahead.position == pytest.approx((0.1 + 0.05 * 0.02 + 0.5 * 2.0 * 0.02**2, 0.2 - 0.1 * 0.02))

@@ -13,7 +13,8 @@ from feed_axis_sim.control.cascade import CascadeController
 from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
 from feed_axis_sim.analysis.gantry_modal import modal_damping, modes
 from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
-from feed_axis_sim.models.gantry_params import BodyParams, GantryConfig, GantryParams, GeometryParams
+from feed_axis_sim.models.gantry_params import BodyParams, GantryParams, GeometryParams
+from feed_axis_sim.sim.gantry_config import GantryConfig
 from feed_axis_sim.models.gantry_plant import GantryPlant, phi_functions
 from feed_axis_sim.params import load_parameter_file
 

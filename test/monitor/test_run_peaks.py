@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.monitor.run_peaks import FollowingErrorPeak
-from feed_axis_sim.sim.records import PulseTrainSample, SetpointSample, StateSample
+from feed_axis_sim.basics.records import PulseTrainSample, SetpointSample, StateSample
 
 
 def _state(axis_position: list[float]) -> StateSample:

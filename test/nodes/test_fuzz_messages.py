@@ -23,7 +23,7 @@ from feed_axis_sim.sim.runtime import SetpointJoin
 from feed_axis_sim.params import load_run_config
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.sim.machines import build_machine
-from feed_axis_sim.sim.records import CommandSample, DeviationSample, StateSample
+from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 MACHINES = {n: build_machine(load_run_config(CONFIG / f"{n}.yaml"))
@@ -249,7 +249,7 @@ def test_lockstep_sequence_check_takes_only_the_next_tick():
 def test_lockstep_join_pairs_each_state_with_the_first_setpoint_of_its_tick(arrivals):
     """Duplicated and out-of-order setpoints: each state k gets the first setpoint that came
     with seq k // d_sp, states are handled in order, none twice, no exception."""
-    from feed_axis_sim.sim.records import SetpointSample
+    from feed_axis_sim.basics.records import SetpointSample
     got = []
     join = SetpointJoin(2, True, lambda sp, s: got.append((sp, s)), handle_in_realtime=False, setpoint_period_ns=2_000_000)
     first: dict[int, float] = {}

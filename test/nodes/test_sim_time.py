@@ -20,7 +20,7 @@ def test_an_external_clock_at_half_speed_drives_a_realtime_run(servo_config_path
     from rosgraph_msgs.msg import Clock
 
     from feed_axis_sim.nodes.qos import status_qos
-    from feed_axis_sim.sim.records import StatusSample
+    from feed_axis_sim.basics.records import StatusSample
     proc = launch_suite(servo_config_path, "--mode", "realtime", "--processes", "--use-sim-time",
                         "--duration", "1.0", "--json")
     origins: list[float] = []

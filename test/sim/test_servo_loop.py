@@ -11,10 +11,10 @@ import pytest
 from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.params import parse_run_config
 from feed_axis_sim.sim.machines import build_machine
-from feed_axis_sim.sim.records import SetpointSample
+from feed_axis_sim.basics.records import SetpointSample
 from feed_axis_sim.sim.schedule import TOPICS, run_batch, run_stages
 from feed_axis_sim.sim.servo_loop import GUARD_EVENTS, ServoLoop
-from feed_axis_sim.sim.timebase import period_ns
+from feed_axis_sim.basics.timebase import period_ns
 
 
 def _cfg(servo_cfg, **dotted):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from feed_axis_sim.sim.records import CommandSample
+from feed_axis_sim.basics.records import CommandSample
 
 __all__ = ["ALARM", "FOLLOWING", "AlarmChange", "DriveAlarm", "drive_state_of"]
 

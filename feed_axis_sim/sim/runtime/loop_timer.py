@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from feed_axis_sim.sim.runtime.clock import NsClock
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["LoopTimer"]
 

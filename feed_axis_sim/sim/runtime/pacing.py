@@ -9,7 +9,7 @@ rather than the profile shifting in time.
 from __future__ import annotations
 
 from feed_axis_sim.sim.runtime.clock import NsClock
-from feed_axis_sim.sim.timebase import NS_PER_S
+from feed_axis_sim.basics.timebase import NS_PER_S
 
 __all__ = ["CATCH_UP", "LEAD", "elapsed_periods", "PeriodsDue", "SamplesDue"]
 

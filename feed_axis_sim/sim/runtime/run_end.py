@@ -4,7 +4,7 @@ ordered against each other), so a lockstep node finishes once its work is comple
 from __future__ import annotations
 
 from feed_axis_sim.sim.runtime.clock import NsClock, monotonic_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["END_GRACE_S", "RunEnd"]
 

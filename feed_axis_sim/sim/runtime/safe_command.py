@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from feed_axis_sim.sim.records import CommandSample
-from feed_axis_sim.sim.timebase import tick_stamp_ns
+from feed_axis_sim.basics.records import CommandSample
+from feed_axis_sim.basics.timebase import tick_stamp_ns
 
 __all__ = ["safe_command"]
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from feed_axis_sim.sim.records import CommandSample
+from feed_axis_sim.basics.records import CommandSample
 
 __all__ = ["CommandSlots", "SlotEvent"]
 

@@ -5,7 +5,7 @@ from typing import Iterable
 
 from feed_axis_sim.sim.runtime.clock import NsClock
 from feed_axis_sim.sim.runtime.policy import STALE_S
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["StaleInputs"]
 

@@ -1,8 +1,8 @@
 """A node's run_status samples: its name, machine and mode, seq counted per node."""
 from __future__ import annotations
 
-from feed_axis_sim.sim.records import StatusSample
-from feed_axis_sim.sim.timebase import NS_PER_S
+from feed_axis_sim.basics.records import StatusSample
+from feed_axis_sim.basics.timebase import NS_PER_S
 
 __all__ = ["StatusSource"]
 

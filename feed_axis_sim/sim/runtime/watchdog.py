@@ -7,7 +7,7 @@ what it waited for.
 from __future__ import annotations
 
 from feed_axis_sim.sim.runtime.clock import NsClock, monotonic_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["LOCKSTEP_STALL_S", "ProgressWatchdog"]
 

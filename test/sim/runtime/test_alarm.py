@@ -2,7 +2,7 @@
 reset changes it, the cell's drive state read from the same messages."""
 from __future__ import annotations
 
-from feed_axis_sim.sim.records import CommandSample
+from feed_axis_sim.basics.records import CommandSample
 from feed_axis_sim.sim.runtime.alarm import AlarmChange, DriveAlarm, drive_state_of
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from feed_axis_sim.sim.records import SetpointSample, StateSample
+from feed_axis_sim.basics.records import SetpointSample, StateSample
 from feed_axis_sim.sim.runtime import STALE_S, SetpointJoin
 
 T = 1e-3

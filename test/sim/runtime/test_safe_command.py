@@ -1,7 +1,7 @@
 """The safe command: zero volts and zero speed, the tick after the last state, stamped for it."""
 from __future__ import annotations
 
-from feed_axis_sim.sim.records import CommandSample
+from feed_axis_sim.basics.records import CommandSample
 from feed_axis_sim.sim.runtime.safe_command import safe_command
 
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from feed_axis_sim.sim.records import CommandSample
+from feed_axis_sim.basics.records import CommandSample
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 
 

@@ -1,7 +1,7 @@
 """Bounded waits on an injected clock: progress, the run's end after DONE, the status seq."""
 from __future__ import annotations
 
-from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.basics.records import StatusSample
 from feed_axis_sim.sim.runtime.run_end import END_GRACE_S, RunEnd
 from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import ProgressWatchdog
