@@ -122,7 +122,7 @@ def bench_simulate(smoke: bool, repeat: int) -> None:
 
     def cold(f: Any) -> Any:
         def run() -> None:
-            ballscrew_axis._TABLES.clear()          # a fresh process's plant: its node matrices again
+            ballscrew_axis.forget_tables()          # a fresh process's plant: its node matrices again
             f(cfg)
         return run
     t_new, t_old = _best(cold(current_simulate), repeat), _best(cold(baseline_simulate), repeat)

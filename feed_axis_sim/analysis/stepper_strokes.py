@@ -24,8 +24,8 @@ import scipy.signal
 
 from feed_axis_sim.control.stepper_driver import (PulseTrain, StepperDriver, StepperDriverParams,
                                                    ideal_position)
-from feed_axis_sim.models.stepper_stage import (TABLE_POSITION, TABLE_VELOCITY, ConventionalStage,
-                                                StepperStage, StepperStageParams)
+from feed_axis_sim.models.stepper_conventional import ConventionalStage
+from feed_axis_sim.models.stepper_stage import (TABLE_POSITION, TABLE_VELOCITY, StepperStage, StepperStageParams)
 from feed_axis_sim.params import load_parameter_file
 from feed_axis_sim.typing import FloatArray
 

@@ -18,7 +18,7 @@ from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
 from feed_axis_sim.monitor.deviation import MonitorParams
 from feed_axis_sim.monitor.run_peaks import FollowingErrorPeak
-from feed_axis_sim.basics.records import StateSample
+from feed_axis_sim.basics.records import DeviationSample, StateSample
 from feed_axis_sim.basics.timebase import period_ns
 
 
@@ -39,7 +39,7 @@ class TcpDeviationMonitor(SuiteNode):
         self.seq_state = SequenceCheck(next_only=lockstep, resync_s=None if lockstep else STALE_S)
         self.seq_setpoint = None if lockstep else SequenceCheck(resync_s=STALE_S)   # lockstep: the join
         self.breaches = 0
-        self.last = None
+        self.last: DeviationSample | None = None
         self.fe_peak = FollowingErrorPeak()
         self.loop = LoopTimer(period_ns(self.rates.monitor_hz), self.loop_time_ns)     # realtime: per state handled
         self.follow_run_status()

@@ -18,7 +18,9 @@ import numpy as np
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
+from feed_axis_sim.monitor.deviation import MonitorParams
 from feed_axis_sim.params import RunConfig
+from feed_axis_sim.sim.stages import DriveVelocityLoops
 
 __all__ = ["Machine", "SetpointStage", "ControllerStage", "PlantStageLike", "MonitorStage", "LoopBatch",
            "TunableController", "LimitedController", "ResettableController"]
@@ -75,6 +77,10 @@ class PlantStageLike(Protocol):
     n_inputs: int
     #: the input the plant saw last [V]
     applied: np.ndarray
+    #: the motoring energy so far per motor [J]
+    energy: np.ndarray
+    #: the drives' velocity loops where the drive closes them, else None
+    drive: DriveVelocityLoops | None
 
     def zero_command(self) -> CommandSample:
         """The command before the first slot and in the safe state."""
@@ -94,6 +100,9 @@ class PlantStageLike(Protocol):
 
 class MonitorStage(Protocol):
     """The TCP deviation monitor."""
+
+    def set_params(self, params: MonitorParams) -> None:
+        """New monitor parameters (the tolerance) from the next update on."""
 
     def update(self, sp: Any, st: StateSample, seq: int) -> DeviationSample:
         """The deviation of monitor tick ``seq`` from the latest setpoint and state."""

@@ -25,7 +25,8 @@ import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeParams, omega_ref_row, pi_row
 from feed_axis_sim.control.guard import DRIVE_BRAKING, DRIVE_FOLLOWING, DRIVE_HALTED, LimitsParams
-from feed_axis_sim.models.ballscrew_axis import (STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING, BallScrewAxis,
+from feed_axis_sim.models.ballscrew_axis import BallScrewAxis
+from feed_axis_sim.models.ballscrew_step import (STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING,
                                                  etd2_step)
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.monitor.deviation import PLAUSIBLE_M

@@ -12,8 +12,8 @@ from feed_axis_sim.control.stepper_driver import (PulseTrain, StepperDriver, Ste
                                                    ideal_position)
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.models.friction import StribeckParams, stribeck, stribeck_slope
-from feed_axis_sim.models.stepper_stage import (STATE_NAMES, TABLE_POSITION, ConventionalStage,
-                                                StepperStage, StepperStageParams)
+from feed_axis_sim.models.stepper_conventional import ConventionalStage
+from feed_axis_sim.models.stepper_stage import (STATE_NAMES, TABLE_POSITION, StepperStage, StepperStageParams)
 from feed_axis_sim.params import ParameterError, load_parameter_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "config" / "stepper_stage.yaml"
