@@ -11,7 +11,7 @@ import numpy as np
 
 from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
-__all__ = ["StepTables", "etd2_step", "STEP_DONE", "STEP_NODE_MISSING", "STEP_DIVERGED"]
+__all__ = ["StepTables", "etd2_step", "steps_row", "STEP_DONE", "STEP_NODE_MISSING", "STEP_DIVERGED"]
 
 
 # --- the compiled step --------------------------------------------------------------------------
@@ -121,12 +121,55 @@ def etd2_step(x: FloatArray, V: float, Phi: FloatArray, g_u: FloatArray, G1: Flo
 
 
 @numba.njit(cache=True)
+def steps_row(X: FloatArray, r: int, v: float, h: float, n_steps: int, done: IntArray, energy: FloatArray,
+              grid: float, lo: int, filled: BoolArray, Phi: FloatArray, g_u: FloatArray, G1: FloatArray,
+              G2: FloatArray, kn: FloatArray, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
+              speed_limit: float, rec: FloatArray, off: int, trace: IntArray, info: IntArray,
+              x: FloatArray, a: FloatArray, n0: FloatArray, n1: FloatArray) -> int:
+    """Row r's remaining steps (``done[r]`` of ``n_steps`` taken) with the voltage v held,
+    each at the grid node of its nut position before the step, in place in X (n, R); the
+    motoring energy (trapezoidal max(v i, 0)) added to ``energy[r]``; after each step the
+    components ``trace`` into ``rec[off + step, :, r]``. x, a (n,), n0, n1 (4,) are scratch.
+
+    Returns STEP_DONE; STEP_NODE_MISSING with the node in info[0] when the row reaches a node
+    whose matrices are not in the table (resumable); STEP_DIVERGED when it left its envelope."""
+    n = X.shape[0]
+    for i in range(n):
+        x[i] = X[i, r]
+    e = energy[r]
+    p0 = max(v * x[12], 0.0)
+    status = STEP_DONE
+    while done[r] < n_steps:
+        if not (math.isfinite(x[4]) and math.isfinite(x[6])):
+            break
+        i = int(np.rint(x[4] / grid)) - lo
+        if i < 0 or i >= filled.shape[0] or not filled[i]:
+            info[0] = i + lo
+            status = STEP_NODE_MISSING
+            break
+        etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], c, tab_w, tab_T, n0, n1, a)
+        for j in range(trace.shape[0]):
+            rec[off + done[r], j, r] = x[trace[j]]
+        done[r] += 1
+        p1 = max(v * x[12], 0.0)
+        e += 0.5 * h * (p0 + p1)
+        p0 = p1
+    for i in range(n):
+        X[i, r] = x[i]
+    energy[r] = e
+    if status == STEP_NODE_MISSING:
+        return status
+    if not (abs(x[6]) < speed_limit and math.isfinite(x[12]) and math.isfinite(x[4])):
+        return STEP_DIVERGED
+    return STEP_DONE
+
+
+@numba.njit(cache=True)
 def _etd2_rows(X: FloatArray, V: FloatArray, h: float, n_steps: int, done: IntArray, energy: FloatArray,
                grid: float, lo: int, filled: BoolArray, Phi: FloatArray, g_u: FloatArray, G1: FloatArray,
                G2: FloatArray, kn: FloatArray, c: FloatArray, tab_w: FloatArray, tab_T: FloatArray,
                speed_limit: float, samples: FloatArray, trace: IntArray, info: IntArray) -> int:
-    """Each row's remaining steps (``done[r]`` of ``n_steps`` already taken), each at the grid
-    node of its nut position before the step; the motoring energy added to ``energy[r]``.
+    """Each row's remaining steps (:func:`steps_row`), the rows in order.
 
     Returns STEP_DONE; STEP_NODE_MISSING with the node in info[0] when a row reaches a node whose
     matrices are not in the table (the rows are resumable); STEP_DIVERGED with the row in info[0]."""
@@ -138,35 +181,10 @@ def _etd2_rows(X: FloatArray, V: FloatArray, h: float, n_steps: int, done: IntAr
     for r in range(X.shape[1]):
         if done[r] >= n_steps:
             continue
-        for i in range(n):
-            x[i] = X[i, r]
-        v = V[r]
-        e = energy[r]
-        p0 = max(v * x[12], 0.0)
-        status = STEP_DONE
-        while done[r] < n_steps:
-            if not (math.isfinite(x[4]) and math.isfinite(x[6])):
-                break
-            i = int(np.rint(x[4] / grid)) - lo
-            if i < 0 or i >= filled.shape[0] or not filled[i]:
-                info[0] = i + lo
-                status = STEP_NODE_MISSING
-                break
-            etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], c, tab_w, tab_T, n0, n1, a)
-            for j in range(trace.shape[0]):
-                samples[done[r], j, r] = x[trace[j]]
-            done[r] += 1
-            p1 = max(v * x[12], 0.0)
-            e += 0.5 * h * (p0 + p1)
-            p0 = p1
-        for i in range(n):
-            X[i, r] = x[i]
-        energy[r] = e
-        if status == STEP_NODE_MISSING:
-            return status
-        if not (abs(x[6]) < speed_limit and math.isfinite(x[12]) and math.isfinite(x[4])):
+        status = steps_row(X, r, V[r], h, n_steps, done, energy, grid, lo, filled, Phi, g_u, G1, G2, kn, c, tab_w,
+                           tab_T, speed_limit, samples, 0, trace, info, x, a, n0, n1)
+        if status == STEP_DIVERGED:
             info[0] = r
-            return STEP_DIVERGED
+        if status != STEP_DONE:
+            return status
     return STEP_DONE
-
-

@@ -26,8 +26,7 @@ import numpy as np
 from feed_axis_sim.control.cascade import CascadeParams, omega_ref_row, pi_row
 from feed_axis_sim.control.guard import DRIVE_BRAKING, DRIVE_FOLLOWING, DRIVE_HALTED, LimitsParams
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis
-from feed_axis_sim.models.ballscrew_step import (STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING,
-                                                 etd2_step)
+from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING, steps_row
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.monitor.deviation import PLAUSIBLE_M
 from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
@@ -72,7 +71,8 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray,
     n0 = np.empty(4)
     n1 = np.empty(4)
     spR = SP.shape[2]
-    keep_x, keep_fine = out_X.shape[0] > 0, fine.shape[0] > 0
+    keep_x = out_X.shape[0] > 0
+    trace = np.array([5, 12]) if fine.shape[0] > 0 else np.zeros(0, dtype=np.int64)      # slide, current
     t_min, t_max, v_max, fe_lim, over, dec = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
     nb = delay + 1
     while pos[0] < k1:
@@ -171,37 +171,12 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray,
         for r in range(R):
             if done[r] >= sub:
                 continue
-            for i in range(n):
-                x[i] = X[i, r]
-            v = applied[r]
-            e = e_period[r]
-            p0 = max(v * x[12], 0.0)
-            missing = False
-            while done[r] < sub:
-                if not (math.isfinite(x[4]) and math.isfinite(x[6])):
-                    break
-                i = int(np.rint(x[4] / grid)) - lo
-                if i < 0 or i >= filled.shape[0] or not filled[i]:
-                    info[0] = i + lo
-                    missing = True
-                    break
-                etd2_step(x, v, Phi[i], g_u[i], G1[i], G2[i], kn[i, 0], kn[i, 1], consts, tab_w, tab_T, n0, n1, a)
-                done[r] += 1
-                if keep_fine:
-                    f = k * sub + done[r]
-                    fine[f, 0, r], fine[f, 1, r] = x[5], x[12]
-                p1 = max(v * x[12], 0.0)
-                e += 0.5 * h * (p0 + p1)
-                p0 = p1
-            for i in range(n):
-                X[i, r] = x[i]
-            e_period[r] = e
-            if missing:
-                return STEP_NODE_MISSING
-            if not (abs(x[6]) < speed_limit and math.isfinite(x[12]) and math.isfinite(x[4])):
+            status = steps_row(X, r, applied[r], h, sub, done, e_period, grid, lo, filled, Phi, g_u, G1, G2, kn,
+                               consts, tab_w, tab_T, speed_limit, fine, k * sub + 1, trace, info, x, a, n0, n1)
+            if status == STEP_DIVERGED:
                 info[0], info[1] = r, k
-                return STEP_DIVERGED
-            done[r] = sub
+            if status != STEP_DONE:
+                return status
         for r in range(R):
             energy[r] += e_period[r]
         pos[0], pos[1] = k + 1, 0

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.analysis import servo_studies as S
+from feed_axis_sim.models.ballscrew_axis import SPRING_NAMES
 from feed_axis_sim.params import parse_run_config, set_by_name
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.schedule import run_batch
@@ -187,7 +188,7 @@ def test_modal_json(servo_cfg):
     assert set(res) >= {"frequencies_hz", "first_hz", "modal_deformation"}
     assert res["first_hz"] == pytest.approx(152.0, rel=0.01)
     assert len(res["frequencies_hz"]) == 5 and res["frequencies_hz"][0] == res["first_hz"]
-    assert set(res["modal_deformation"]) == set(S.SPRING_NAMES)
+    assert set(res["modal_deformation"]) == set(SPRING_NAMES)
     d = res["modal_deformation"]
     assert max(d, key=d.get) == "d0A" and all(v <= 0.5 for k, v in d.items() if k != "d0A")
     json.dumps(res)
