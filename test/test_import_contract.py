@@ -181,7 +181,7 @@ def test_the_package_keeps_its_import_contract():
 
 
 @pytest.mark.parametrize("where, line, expect", [
-    ("bag/errors.py", "from feed_axis_sim.analysis.metrics import columns", "may not import 'analysis'"),
+    ("bag/errors.py", "from feed_axis_sim.analysis.metrics import run_metrics", "may not import 'analysis'"),
     ("models/friction.py", "def f():\n    from feed_axis_sim.control.cascade import CascadeGains", "may not import 'control'"),
     ("basics/timebase.py", "import feed_axis_sim.sim.schedule", "may not import 'sim'"),
     ("sim/machine.py", "from feed_axis_sim.sim.schedule import run_batch", "circle"),

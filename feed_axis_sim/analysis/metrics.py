@@ -10,26 +10,14 @@ from __future__ import annotations
 
 from typing import Any, Mapping, Sequence
 
-import numpy as np
 
-__all__ = ["columns", "run_metrics", "record_metrics", "batch_metrics", "RUN_METRIC_KEYS"]
+__all__ = ["run_metrics", "record_metrics", "batch_metrics", "RUN_METRIC_KEYS"]
 
 #: the keys :func:`run_metrics` can return besides ``samples`` (per axis where a list)
 RUN_METRIC_KEYS = ("following_error_peak_m", "following_error_rms_m", "following_error_final_m",
                    "energy_motoring_J", "torque_peak_Nm", "torque_rms_Nm", "current_peak_A", "sim_time_s",
                    "saturated_ticks", "alarm_ticks", "tcp_deviation_peak_m", "tcp_deviation_rms_m",
                    "tcp_deviation_p2p_m", "tolerance_breaches")
-
-
-def columns(msgs: Sequence[Any], field: str) -> np.ndarray:
-    """(n_samples, width) array of a vector field, or (n,) of a scalar field, of objects with
-    the message field names (records or decoded messages)."""
-    if not msgs:
-        return np.zeros((0,))
-    first = getattr(msgs[0], field)
-    if np.ndim(first) == 0:
-        return np.array([getattr(m, field) for m in msgs], dtype=float)
-    return np.array([np.asarray(getattr(m, field), dtype=float) for m in msgs])
 
 
 def run_metrics(result: Mapping[str, Any]) -> dict[str, Any]:

@@ -15,9 +15,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from feed_axis_sim.bag.cdr import CDR_LE, little_endian
-from feed_axis_sim.basics.timebase import NS_PER_S, to_ns
+from feed_axis_sim.basics.timebase import NS_PER_S, stamp_of
 
-__all__ = ["CdrLayout", "ColumnBlock", "RawMessage", "BlockDecoder", "stamp_of", "columns_of",
+__all__ = ["CdrLayout", "ColumnBlock", "RawMessage", "BlockDecoder", "columns_of",
            "UnsupportedLayout"]
 
 _PRIM = {"bool": ("?", 1), "int8": ("i1", 1), "uint8": ("u1", 1), "byte": ("u1", 1), "char": ("u1", 1),
@@ -32,13 +32,6 @@ class UnsupportedLayout(Exception):
     """The column walker cannot lay out this message (it is decoded by rosbags instead)."""
 
 
-def stamp_of(msg: Any) -> int:
-    """Header stamp [ns] of a record (``stamp_ns``) or of a decoded message (``header.stamp``)."""
-    if hasattr(msg, "stamp_ns"):
-        return int(msg.stamp_ns)
-    return to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)
-
-
 def columns_of(msgs: Sequence[Any], name: str, width: int | None = None) -> np.ndarray:
     """Field ``name`` of objects with the message field names as floats.
 
@@ -49,6 +42,8 @@ def columns_of(msgs: Sequence[Any], name: str, width: int | None = None) -> np.n
         ``msgs`` is padded with NaN to the widest (or ``width``).
     """
     vals = [getattr(m, name) for m in msgs]
+    if not vals:
+        return np.zeros((0,))
     if np.ndim(vals[0]) == 0:
         return np.asarray(vals, dtype=float)
     try:

@@ -11,7 +11,8 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian
-from feed_axis_sim.bag.columns import RawMessage, stamp_of
+from feed_axis_sim.bag.columns import RawMessage
+from feed_axis_sim.basics.timebase import stamp_of
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.typestore import BagTypes, typestore
 from feed_axis_sim.basics.rosyaml import load_ros_yaml

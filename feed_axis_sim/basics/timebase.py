@@ -49,5 +49,7 @@ def split_ns(ns: int) -> tuple[int, int]:
 
 
 def stamp_of(msg: Any) -> int:
-    """The header stamp of a message (rclpy or rosbags) in ns."""
+    """The stamp [ns] of a record (``stamp_ns``) or of a message's header (rclpy or rosbags)."""
+    if hasattr(msg, "stamp_ns"):
+        return int(msg.stamp_ns)
     return to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec)

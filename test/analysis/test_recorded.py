@@ -14,7 +14,8 @@ import pytest
 from feed_axis_sim.analysis.analyzer import analyze, analyze_records, analyze_run
 from feed_axis_sim.analysis.compare import compare
 from feed_axis_sim.analysis.frf import WelchH1, h1_estimate
-from feed_axis_sim.analysis.metrics import columns, record_metrics, run_metrics
+from feed_axis_sim.analysis.metrics import record_metrics, run_metrics
+from feed_axis_sim.bag.columns import columns_of as columns
 from feed_axis_sim.analysis.run_info import RunInfo, config_run_info
 from feed_axis_sim.analysis.streaming import Decimator, SeqTracker
 from feed_axis_sim.bag.columns import BlockDecoder, RawMessage

@@ -52,7 +52,7 @@ def _read(bag: str):
 
 
 def _signals(run, topic):
-    from feed_axis_sim.analysis.metrics import columns
+    from feed_axis_sim.bag.columns import columns_of as columns
     msgs = run.messages[topic]
     sp_fields = ["ideal_position", "pulse_count"] if hasattr(msgs[0], "pulse_count") else \
         ["position", "velocity", "acceleration"]
