@@ -46,6 +46,10 @@ class Plant(Protocol):
     def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Advance the state by h with the input u held (zero-order hold)."""
 
+    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
+        """n steps of h with u held: the state and the motoring energy of the steps per motor
+        [J] (the integral of max(V i, 0), trapezoidal at the step): the one energy integral."""
+
     def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals:
         """What the drive measures at state ``x`` with input ``u``."""
 

@@ -304,6 +304,20 @@ class GantryPlant:
         out: FloatArray = r - 2.0 * (x[21] * cv[0] + x[23] * cv[1])
         return out
 
+    def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
+        """n steps of h with the voltages u (3,) [V] held (one control period of the plant stage).
+
+        Returns the state (45,) and the motoring energy of the steps per motor (3,) [J]: the
+        integral of max(V i, 0), trapezoidal at the plant step (regenerated energy dissipated)."""
+        p0 = np.maximum(self.electrical_power(x, u), 0.0)
+        e = np.zeros_like(p0)
+        for _ in range(n):
+            x = self.step(x, u, h)
+            p1 = np.maximum(self.electrical_power(x, u), 0.0)
+            e += 0.5 * h * (p0 + p1)
+            p0 = p1
+        return x, e
+
     def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """x(t + h) (45,) from x (45,) with the voltages u (3,) [V] held over h [s]: ETD2RK, exact
         for the linear part of the bin.

@@ -57,9 +57,10 @@ def speed_channels(input_names: tuple[str, ...]) -> tuple[str, ...]:
 class PlantStage:
     """Any plant: observe state k, advance one control period with the command held.
 
-    It also integrates the motoring energy, the integral of max(V i, 0) over the plant
-    steps (trapezoidal in i, V held): regenerated energy is dissipated, as the servo paper
-    counts it, and a per-tick sample of V i would miss the current's ripple within a period.
+    It sums the motoring energy the plant integrates over each period (``plant.advance``: the
+    integral of max(V i, 0) over the plant steps, trapezoidal in i, V held): regenerated
+    energy is dissipated, as the servo paper counts it, and a per-tick sample of V i would
+    miss the current's ripple within a period.
     """
 
     def __init__(self, plant: Plant, substeps: int, h: float, name: str,
@@ -95,12 +96,7 @@ class PlantStage:
         """One throw-away step from the initial state: compiles (numba) or loads what the
         first period needs, ~0.2 s, before the run's clock (or its wall-time count) starts.
         Leaves no trace in the results: lockstep still equals batch bit for bit."""
-        x, u = self.plant.initial_state(), np.zeros(self.n_inputs)
-        advance = getattr(self.plant, "advance", None)
-        if advance is not None:
-            advance(x, u, self.h, 1)
-        else:
-            self.plant.step(x, u, self.h)
+        self.plant.advance(self.plant.initial_state(), np.zeros(self.n_inputs), self.h, 1)
 
     def advance(self, x: np.ndarray, cmd: CommandSample) -> np.ndarray:
         """One control period with the command of its slot: its voltages held, or its speed
@@ -116,20 +112,8 @@ class PlantStage:
         return x
 
     def _hold(self, x: np.ndarray, u: np.ndarray, substeps: int) -> np.ndarray:
-        """``substeps`` plant steps with the input u held."""
-        # plants with a compiled multi-step advance take the period in one call and integrate
-        # the energy themselves, at the same plant step
-        advance = getattr(self.plant, "advance", None)
-        if advance is not None:
-            x, e = advance(x, u, self.h, substeps)
-            self.energy += e
-            return x
-        power = self.plant.electrical_power
-        p0 = power(x, u)
-        for _ in range(substeps):
-            x = self.plant.step(x, u, self.h)
-            p1 = power(x, u)
-            self.energy += 0.5 * self.h * (np.maximum(p0, 0.0) + np.maximum(p1, 0.0))
-            p0 = p1
+        """``substeps`` plant steps with the input u held, the plant's energy of them summed."""
+        x, e = self.plant.advance(x, u, self.h, substeps)
+        self.energy += e
         return x
 
