@@ -98,12 +98,9 @@ def main(args: list[str] | None = None) -> int:
             p.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
         node.destroy_node()
         return 0
-    except ParameterError as err:
+    except (ParameterError, BagError) as err:      # the exit-code table: a refused parameter, a bag problem
         print(f"[bag_player] error: {err}", file=sys.stderr)
-        return exit_codes.PARAMETER
-    except BagError as err:
-        print(f"[bag_player] error: {err}", file=sys.stderr)
-        return exit_codes.BAG
+        return exit_codes.PARAMETER if isinstance(err, ParameterError) else exit_codes.BAG
     except KeyboardInterrupt:
         return 0
     finally:
