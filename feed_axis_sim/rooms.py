@@ -18,7 +18,8 @@ PACKAGE = "feed_axis_sim"
 
 #: floors, lowest first: the rooms on each (``""`` is the package's ``__init__``)
 FLOORS: tuple[tuple[str, ...], ...] = (
-    ("", "typing", "exit_codes"),             # the ground: the version, array types, exit codes
+    ("", "typing", "exit_codes", "msg", "srv", "action"),   # the ground: the version, array types, exit
+                                                            # codes, the interfaces the build generates
     ("basics",),                              # the ground floor every room uses: timebase, records, ROS YAML
     ("params", "bag"),                        # the parameter schema; the bag format
     ("models", "control", "monitor"),         # physics: plants; controllers and profiles; the TCP monitor

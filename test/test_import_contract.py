@@ -110,7 +110,9 @@ def violations(g: Graph, floors: tuple[tuple[str, ...], ...], launch_root: str,
         src = g.room(m)
         for target, line, names in imps:
             dst = g.room(target)
-            if dst != src and floor.get(dst, -1) >= floor.get(src, -1):
+            if dst not in floor:
+                bad.append(f"{g.files[m]}:{line}: {m} imports {target}: room '{dst}' stands on no floor")
+            elif dst != src and floor[dst] >= floor.get(src, -1):
                 bad.append(f"{g.files[m]}:{line}: {m} imports {target}: room '{src}' (floor {floor.get(src)}) "
                            f"may not import '{dst}' (floor {floor.get(dst)})")
             for n in names:

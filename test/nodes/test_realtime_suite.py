@@ -123,7 +123,7 @@ def test_realtime_streams_count_from_the_plants_tick_zero(tmp_path, servo_config
 def test_launch_warns_of_a_velocity_loop_without_margin_at_its_command_slot(servo_config_path):
     """The 1 kHz file's loop (tuned for the paper's d = 0) has none for one period late; the
     realtime profile's has it at d and d + 1 (no DDS: the warning is computed before launch)."""
-    from feed_axis_sim.cli import delay_margin_warning
+    from feed_axis_sim.sim.servo_margin import delay_margin_warning
     from feed_axis_sim.params import load_run_config, realtime_profile
     bare = load_run_config(servo_config_path)
     text = delay_margin_warning(bare, "REMEDY")
