@@ -12,7 +12,7 @@ this table (the function-level imports too).
 """
 from __future__ import annotations
 
-__all__ = ["FLOORS", "LAUNCH_PATH_ROOT", "OFFLINE_ROOMS", "PACKAGE", "floor_of"]
+__all__ = ["DEBTS", "FLOORS", "LAUNCH_PATH_ROOT", "OFFLINE_ROOMS", "PACKAGE", "floor_of"]
 
 PACKAGE = "feed_axis_sim"
 
@@ -24,9 +24,23 @@ FLOORS: tuple[tuple[str, ...], ...] = (
     ("params", "bag"),                        # the parameter schema; the bag format
     ("models", "control", "monitor"),         # physics: plants; controllers and profiles; the TCP monitor
     ("sim",),                                 # machines, their stages, the schedule, the compiled loops
+    ("description",),                         # the robot descriptions (xacro, kinematics) of the machines
     ("analysis", "graph", "param_client"),    # offline analysis; the node graph's names; the parameter client
-    ("sweep", "launcher", "nodes", "launch_description"),
+    ("sweep", "launcher", "nodes", "launch_description", "bringup"),
     ("rooms", "cli"),                         # the command on top (and this table, which imports nothing)
+)
+
+#: imports that break the contract today, each (importer, imported module) with why; the check
+#: accepts them and fails when one is gone (take it out of this list) or a new one appears
+DEBTS: tuple[tuple[str, str, str], ...] = (
+    ("feed_axis_sim.bag.scene", "feed_axis_sim.description.kinematics",
+     "the bag's TF scene needs the robot kinematics: it belongs above the description, not in bag"),
+    ("feed_axis_sim.bag.scene", "feed_axis_sim.description.model", "as above"),
+    ("feed_axis_sim.bag.scene", "feed_axis_sim.params", "as above (the machine's parameters)"),
+    ("feed_axis_sim.bringup", "feed_axis_sim.launch_description",
+     "bringup and launch_description import each other (and launch_description's private "
+     "_arguments, _realtime_profile): one of them should own what both use"),
+    ("feed_axis_sim.launch_description", "feed_axis_sim.bringup", "as above"),
 )
 
 #: the module whose imports make the launch path, and the rooms it must not reach

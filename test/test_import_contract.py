@@ -100,10 +100,14 @@ def _private(name: str) -> bool:
 
 
 def violations(g: Graph, floors: tuple[tuple[str, ...], ...], launch_root: str,
-               offline: tuple[str, ...]) -> list[str]:
-    """Every break of the contract, one line each (empty: the contract holds)."""
+               offline: tuple[str, ...], debts: tuple[tuple[str, str, str], ...] = ()) -> list[str]:
+    """Every break of the contract, one line each (empty: the contract holds); the imports of
+    ``debts`` are accepted, and one that no longer occurs is reported (stale)."""
     floor = {r: i for i, rs in enumerate(floors) for r in rs}
-    bad: list[str] = []
+    owed = {(a, b) for a, b, _ in debts}
+    seen_debts = {(m, t) for m, imps in g.imports.items() for t, _, _ in imps} & owed
+    bad: list[str] = [f"stale debt (the import is gone): {a} -> {b}" for a, b in sorted(owed - seen_debts)]
+    g.imports = {m: [i for i in imps if (m, i[0]) not in owed] for m, imps in g.imports.items()}
     for room in sorted({g.room(m) for m in g.files} - set(floor)):
         bad.append(f"room '{room}' stands on no floor of the contract")
     for m, imps in g.imports.items():
@@ -174,7 +178,7 @@ def _circles(g: Graph) -> list[list[str]]:
 
 def _check(added: dict[str, str] | None = None) -> list[str]:
     return violations(build_graph(PACKAGE_DIR, rooms.PACKAGE, added), rooms.FLOORS, rooms.LAUNCH_PATH_ROOT,
-                      rooms.OFFLINE_ROOMS)
+                      rooms.OFFLINE_ROOMS, rooms.DEBTS)
 
 
 def test_the_package_keeps_its_import_contract():
@@ -196,3 +200,10 @@ def test_the_package_keeps_its_import_contract():
 def test_the_check_fails_where_the_contract_breaks(where, line, expect):
     bad = _check({where: line})
     assert any(expect in b for b in bad), bad
+
+
+def test_a_debt_whose_import_is_gone_is_reported():
+    debts = rooms.DEBTS + (("feed_axis_sim.cli", "feed_axis_sim.analysis.no_such_module", "gone"),)
+    bad = violations(build_graph(PACKAGE_DIR, rooms.PACKAGE), rooms.FLOORS, rooms.LAUNCH_PATH_ROOT,
+                     rooms.OFFLINE_ROOMS, debts)
+    assert bad == ["stale debt (the import is gone): feed_axis_sim.cli -> feed_axis_sim.analysis.no_such_module"]
