@@ -144,7 +144,7 @@ def gain_warning(context: Any) -> list[Any]:
     ``feed_axis_sim`` logger) when the servo axis's velocity loop has no margin for a command
     one period late."""
     import launch.logging
-    from feed_axis_sim.cli import delay_margin_warning
+    from feed_axis_sim.sim.servo_margin import delay_margin_warning
     from feed_axis_sim.params import ParameterError, load_run_config
     arg = context.launch_configurations
     if arg["clock_mode"] != "realtime":

@@ -29,7 +29,7 @@ from feed_axis_sim.bag.typestore import typestore
 from feed_axis_sim.description.kinematics import UrdfJoint, UrdfTree, quaternion
 from feed_axis_sim.description.model import TCP_ACTUAL, TCP_NOMINAL
 from feed_axis_sim.params import RunConfig
-from feed_axis_sim.sim.timebase import split_ns
+from feed_axis_sim.basics.timebase import split_ns
 from feed_axis_sim.typing import FloatArray
 
 __all__ = ["SceneFrames", "SceneWriter", "scene_topics", "run_scene", "tf_message", "tf_cdr", "tcp_frames", "TF_TYPE", "STRING_TYPE", "Frame"]

@@ -22,13 +22,15 @@ import rclpy
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.errors import BagError
+from feed_axis_sim.params import ParameterError
 from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.qos import playback_profile
 from feed_axis_sim.bag.reader import iter_raw, topic_qos, topic_types
 from feed_axis_sim.nodes.interfaces import message_class
 from feed_axis_sim.nodes.qos import stream_qos, to_rclpy
-from feed_axis_sim.sim.timebase import seconds, split_ns
+from feed_axis_sim.basics.timebase import seconds, split_ns
 
 __all__ = ["BagPlayer", "message_class", "playback_qos", "main"]
 
@@ -58,11 +60,11 @@ class BagPlayer(Node):
         self.wait = float(self.declare_parameter("wait", 2.0).value)
         self.linger = float(self.declare_parameter("linger", 0.0).value)
         if not self.bag:
-            raise BagError("bag_player needs the parameter 'bag' (the bag's folder)")
+            raise ParameterError("bag", "bag_player needs the bag's folder")
         if self.rate <= 0:
-            raise BagError(f"parameter 'rate' must be > 0, got {self.rate}")
+            raise ParameterError("rate", f"must be > 0, got {self.rate}")
         if self.wait < 0 or self.linger < 0:
-            raise BagError(f"parameters 'wait' and 'linger' must be >= 0 s, got {self.wait}, {self.linger}")
+            raise ParameterError("wait" if self.wait < 0 else "linger", f"must be >= 0 s, got {min(self.wait, self.linger)}")
         types = topic_types(self.bag)
         named = [x for x in topics if x]
         self.topics: list[str] = [t for t in types if not named or t in topics]
@@ -127,9 +129,9 @@ def main(args: list[str] | None = None) -> int:
             rclpy.spin_once(node, timeout_sec=min(0.1, max(0.0, end - time.monotonic())))
         node.destroy_node()
         return 0
-    except BagError as err:
+    except (ParameterError, BagError) as err:      # the exit-code table: a refused parameter, a bag problem
         print(f"[bag_player] error: {err}", file=sys.stderr)
-        return 2
+        return exit_codes.PARAMETER if isinstance(err, ParameterError) else exit_codes.BAG
     except KeyboardInterrupt:
         return 0
     finally:

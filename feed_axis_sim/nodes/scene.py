@@ -17,7 +17,7 @@ from std_msgs.msg import String
 
 from feed_axis_sim.bag.scene import tcp_frames
 from feed_axis_sim.params import ParameterError
-from feed_axis_sim.sim.timebase import split_ns
+from feed_axis_sim.basics.timebase import split_ns
 
 __all__ = ["DESCRIPTION_QOS", "publish_description", "TcpFramePublisher"]
 

@@ -19,7 +19,7 @@ from feed_axis_sim.bag.typestore import MSG_PACKAGE
 from feed_axis_sim.bag.writer import BagWriter, repair
 from feed_axis_sim.params import load_run_config
 from feed_axis_sim.sim.batch import simulate
-from feed_axis_sim.sim.records import StateSample
+from feed_axis_sim.basics.records import StateSample
 
 ROOT = Path(__file__).resolve().parents[2]
 STATE = f"{MSG_PACKAGE}/msg/PlantState"
