@@ -57,7 +57,7 @@ fi
 # and its executables) into the venv prefix, as it builds it in a ROS workspace: the ament layout
 # (lib/feed_axis_sim/<node>, share/feed_axis_sim/...) lands in .venv. The symlink install keeps the
 # sources live (edit, rerun); a new or removed source file, or a change to the build files, rebuilds.
-src_hash=$( (echo CMakeLists.txt package.xml setup.cfg setup.py; find msg_defs config launch urdf rviz foxglove -type f) \
+src_hash=$( (echo CMakeLists.txt package.xml setup.cfg setup.py scripts/setup.sh; find msg_defs config launch urdf rviz foxglove -type f) \
   | sort | xargs cat | cat - <(find feed_axis_sim -name '*.py' | sort) | sha256sum | cut -c1-16)
 if [ ! -f "$STAMPS/colcon-$src_hash" ]; then
   echo "[setup] colcon build (feed_axis_sim: interfaces, Python package, executables)"
@@ -70,6 +70,8 @@ if [ ! -f "$STAMPS/colcon-$src_hash" ]; then
   # a venv set up when the package was ament_python carries its develop links: drop them
   site=$(python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
   rm -f "$site/feed_axis_sim-develop.pth" "$site/feed-axis-sim.egg-link"
+  # a symlink install keeps the links of source files since removed or moved: drop the dangling ones
+  find "$site/feed_axis_sim" "$VENV/lib/feed_axis_sim" "$VENV/share/feed_axis_sim" -xtype l -delete 2>/dev/null || true
   rm -f "$STAMPS"/colcon-*
   touch "$STAMPS/colcon-$src_hash"
 fi
