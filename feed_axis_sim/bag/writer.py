@@ -68,11 +68,20 @@ def run_info(machine: str, clock_mode: str, sections: Mapping[str, Any], rates: 
         "feed_axis_sim.version": __version__,
         "feed_axis_sim.machine": machine,
         "feed_axis_sim.clock_mode": clock_mode,
-        "feed_axis_sim.rates": yaml.safe_dump(dict(rates), sort_keys=False),
-        "feed_axis_sim.parameters": yaml.safe_dump(_plain(sections), sort_keys=False),
+        "feed_axis_sim.rates": yaml.dump(dict(rates), Dumper=_RosDumper, sort_keys=False),
+        "feed_axis_sim.parameters": yaml.dump(_plain(sections), Dumper=_RosDumper, sort_keys=False),
         "feed_axis_sim.command_line": " ".join(command_line if command_line is not None else sys.argv),
         "feed_axis_sim.parameter_file": source,
     }
+
+
+class _RosDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper, quoting the strings that ROS's YAML (1.1 with ``y``/``n`` booleans,
+    basics.rosyaml) would read as booleans, so a joint named ``y`` reads back as ``'y'``."""
+
+
+_RosDumper.add_representer(str, lambda d, v: d.represent_scalar(
+    "tag:yaml.org,2002:str", v, style="'" if v in ("y", "Y", "n", "N") else None))
 
 
 def _plain(v: Any) -> Any:

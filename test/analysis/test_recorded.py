@@ -536,6 +536,6 @@ def test_a_killed_run_with_its_custom_data_sidecar_knows_its_length(servo, tmp_p
     (cut / "custom_data.yaml").write_text(yaml.safe_dump(meta["rosbag2_bagfile_information"]["custom_data"]))
     got = analyze(cut)
     st = got["messages"]["/state"]
-    assert got["truncated"] and got["clock_mode"] == "batch" and got["moves"]["band_m"] == 50e-6
+    assert got["truncated"] and got["clock_mode"] == "batch" and got["moves"]["band_m"] == cfg.sections["monitor"]["tolerance"]
     assert st["expected"] == len(res.records["state"])
     assert st["missing_at_end"] == st["expected"] - st["received"] > 0

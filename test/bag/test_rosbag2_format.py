@@ -172,3 +172,12 @@ def test_the_derived_scene_topics_are_recorded_as_their_live_publishers_offer_th
     assert derived_profile("/m1/robot_description") == derived_profile("/tf_static") == latched
     assert derived_profile("/tf") == profile("keep_last", 100, "reliable", "volatile")
     assert derived_profile("/state") == stream_profile("lockstep")
+
+
+def test_the_run_info_reads_back_a_joint_named_y_as_a_string():
+    """custom_data's parameters through the ROS YAML reader: `y` is a boolean in ROS's YAML
+    unless quoted, so the writer quotes it (the gantry's joints are x, y, z)."""
+    from feed_axis_sim.bag.writer import run_info
+    from feed_axis_sim.basics.rosyaml import load_ros_yaml
+    info = run_info("gantry", "batch", {"ros": {"joint_names": ["x", "y", "z"], "flag": True}}, {"control_hz": 1000})
+    assert load_ros_yaml(info["feed_axis_sim.parameters"]) == {"ros": {"joint_names": ["x", "y", "z"], "flag": True}}
