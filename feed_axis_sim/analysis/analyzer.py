@@ -98,7 +98,7 @@ def analyze_run(bag_path: str | Path, *, settle_band: float | None = None, frf: 
     bag_path : path
         Bag folder (metadata.yaml + one .mcap) or the .mcap file itself.
     settle_band : float, optional
-        Band [m] for the settling time; default the run's ``monitor.tolerance``, else 10 um.
+        Band [m] for the settling time; default the run's ``monitor.in_position``, else 10 um.
     frf : bool or int
         Estimate the FRF setpoint position -> load position; an int sets ``nperseg``.
     plot_points : int
@@ -231,7 +231,7 @@ def analyze(bag_path: str | Path, *, plot_dir: str | Path | None = None, report:
     frf : bool or int
         Estimate the FRF setpoint position -> load position (H1, Welch); an int sets nperseg.
     settle_band : float, optional
-        Settling band [m]; default the run's ``monitor.tolerance``.
+        Settling band [m]; default the run's ``monitor.in_position``.
 
     Returns
     -------

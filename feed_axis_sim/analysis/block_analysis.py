@@ -77,7 +77,8 @@ class _Analyzer:
                 self.tick_ns[b] = period_ns(int(rate))
         self.size: dict[str, int] = {}
         self.foreign: dict[str, int] = {}
-        band = settle_band if settle_band is not None else info.param("monitor.tolerance")
+        # a move has settled inside the in-position window, not the (wider) contour tunnel
+        band = settle_band if settle_band is not None else info.param("monitor.in_position")
         self.band = float(band) if band is not None else 10e-6
         self.frf_request = frf
         self.welch: list[Any] | None = None

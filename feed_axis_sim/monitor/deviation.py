@@ -28,6 +28,9 @@ class MonitorParams:
 
     tolerance: float = spec(50.0e-6, unit="m", positive=True, runtime=True,
                             doc="tolerance tunnel half-width per direction")
+    in_position: float = spec(10.0e-6, unit="m", positive=True,
+                              doc="in-position window of a move's end (a CNC's exact-stop window): the band "
+                                  "`analyze` counts a move settled in; move_axes' position_tolerance")
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> MonitorParams:

@@ -138,7 +138,7 @@ def test_servo_cycle_moves_standstill_energy(servo):
     got = analyze_run(bag).result
     mv = got["moves"]
     assert mv["count"] == [2] and mv["unsettled"] == [0]
-    assert mv["band_m"] == cfg.sections["monitor"]["tolerance"]
+    assert mv["band_m"] == 10e-6       # the in-position window (monitor.in_position's default)
     a, b = mv["list"]
     assert a["distance_m"] == pytest.approx(0.4, abs=1e-12)
     assert b["distance_m"] == pytest.approx(-0.4, abs=1e-12)
@@ -536,6 +536,6 @@ def test_a_killed_run_with_its_custom_data_sidecar_knows_its_length(servo, tmp_p
     (cut / "custom_data.yaml").write_text(yaml.safe_dump(meta["rosbag2_bagfile_information"]["custom_data"]))
     got = analyze(cut)
     st = got["messages"]["/state"]
-    assert got["truncated"] and got["clock_mode"] == "batch" and got["moves"]["band_m"] == cfg.sections["monitor"]["tolerance"]
+    assert got["truncated"] and got["clock_mode"] == "batch" and got["moves"]["band_m"] == 10e-6
     assert st["expected"] == len(res.records["state"])
     assert st["missing_at_end"] == st["expected"] - st["received"] > 0
