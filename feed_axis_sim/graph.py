@@ -3,7 +3,7 @@ composed container start these nodes (no rclpy here)."""
 from __future__ import annotations
 
 __all__ = ["NODES", "RECORDER", "CONTAINER", "NODE_CLASSES", "OFF_CRITICAL_PATH", "CONSUMERS", "PRODUCERS",
-           "nodes_of_run", "run_peers", "awaits_publisher"]
+           "nodes_of_run", "run_peers", "awaits_publisher", "start_peers"]
 
 #: every machine's nodes, in start order; the recorder is added when the run records
 NODES = ("setpoint_generator", "axis_controller", "plant_integrator", "tcp_deviation_monitor")
@@ -50,3 +50,19 @@ def awaits_publisher(topic: str, mode: str, peers: tuple[str, ...]) -> bool:
     realtime those whose producer is one of the run's ``peers``, so an input from outside the
     run (a cell's own node, started later) does not hold the start."""
     return mode == "lockstep" or PRODUCERS.get(topic) in peers
+
+
+def start_peers(node: str, wait_for: str = "", record: bool = False) -> tuple[str, ...]:
+    """The nodes ``node``'s start waits for: the plant the run's peers (:func:`run_peers`); the
+    recorder every producer; any other node the consumers of what it publishes, the
+    producers of what it subscribes to and the plant (whose RUNNING starts the run), and the
+    recorder when the run records."""
+    if node == "plant_integrator":
+        peers = run_peers(wait_for, record)
+    elif node == RECORDER:
+        peers = NODES
+    else:
+        consumers = [c for t, p in PRODUCERS.items() if p == node for c in CONSUMERS.get(t, ())]
+        producers = [PRODUCERS[t] for t, cs in CONSUMERS.items() if node in cs]
+        peers = (*consumers, *producers, "plant_integrator") + ((RECORDER,) if record else ())
+    return tuple(n for n in dict.fromkeys(peers) if n != node)

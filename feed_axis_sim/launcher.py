@@ -45,6 +45,11 @@ FIRST_TICK_STALL_S = LOCKSTEP_STALL_S
 #: reach the recorder: 4 s (2.5 s lost the report in 1 of 5 runs of the kill test)
 DEATH_GRACE_S = 4.0
 
+#: the nodes' startup_timeout under the launcher [s]: it supervises the start itself (a
+#: node that dies stops the run) and a loaded machine starts five Python processes slowly;
+#: a node started by hand (ros2 run / ros2 launch) keeps its default (60 s)
+LAUNCH_STARTUP_TIMEOUT_S = 300.0
+
 #: a node that wrote its report (it finished) and is still alive this long after is killed,
 #: and its reported exit code stands: its DDS teardown hangs (nodes.run.run_nodes)
 TEARDOWN_S = 5.0
@@ -146,6 +151,7 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
         "--ros-args", *(a for f in param_files for a in ("--params-file", str(f))),
         "-p", f"clock_mode:={cfg.clock_mode}", "-p", f"duration:={machine.duration!r}",
         "-p", f"status_file:={status_file}", "-p", f"record:={'true' if record_dir else 'false'}",
+        "-p", f"startup_timeout:={LAUNCH_STARTUP_TIMEOUT_S!r}",
     ]
     for name, value in overrides:
         # the YAML flow form of the value, as the parameter file would hold it

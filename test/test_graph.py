@@ -30,3 +30,22 @@ def test_in_realtime_a_subscription_waits_for_a_producer_of_the_run():
     assert awaits_publisher("command", "realtime", peers)
     # run_status has no single producer
     assert not awaits_publisher("run_status", "realtime", run_peers("", recording=True))
+
+
+def test_each_node_waits_at_start_for_the_peers_of_its_topics_and_the_plant_for_the_run():
+    from feed_axis_sim.graph import start_peers
+    assert start_peers("plant_integrator") == ("setpoint_generator", "axis_controller", "tcp_deviation_monitor")
+    assert start_peers("plant_integrator", record=True)[-1] == "recorder"
+    assert start_peers("plant_integrator", wait_for="axis_controller") == ("axis_controller",)
+    assert start_peers("setpoint_generator") == ("axis_controller", "tcp_deviation_monitor", "plant_integrator")
+    assert start_peers("axis_controller", record=True) == ("plant_integrator", "setpoint_generator", "recorder")
+    assert start_peers("tcp_deviation_monitor") == ("setpoint_generator", "plant_integrator")
+    assert start_peers("recorder") == ("setpoint_generator", "axis_controller", "plant_integrator",
+                                       "tcp_deviation_monitor")
+
+
+def test_the_executables_read_their_ros_parameters_from_the_command_line():
+    from feed_axis_sim.nodes.entry import ros_parameter
+    argv = ["x", "--ros-args", "--params-file", "f.yaml", "-p", "record:=true", "--param", "wait_for:=a,b"]
+    assert ros_parameter(argv, "record") == "true" and ros_parameter(argv, "wait_for") == "a,b"
+    assert ros_parameter(argv, "run_name") is None

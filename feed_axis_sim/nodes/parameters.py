@@ -22,7 +22,7 @@ __all__ = ["SUITE_PARAMETERS", "NODE_PARAMETER_SPECS", "SuiteParameters", "param
 
 #: node-level parameters (not part of a machine's parameter file); none is needed to start
 #: a machine's nodes one by one with the parameter file alone
-SUITE_PARAMETERS = {"record": False, "wait_for": "", "startup_timeout": 300.0, "status_file": "",
+SUITE_PARAMETERS = {"record": False, "wait_for": "", "startup_timeout": 60.0, "status_file": "",
                     "record_dir": "", "run_name": ""}
 
 #: what the node-level parameters mean: SUITE_PARAMETERS and the generator's cell interfaces

@@ -58,9 +58,6 @@ class PlantIntegrator(SuiteNode):
         self.d_joints = self.rates.divider(self.rates.joint_states_hz)
         self.joint_names = list(self.cfg.ros.joint_names)
         self.sub_cmd = self.create_subscription(DriveCommand, "command", self.on_command, qos)
-        self.stage.warm_up()        # start-up work, not the first period's (lockstep or realtime)
-        if self.mode == "realtime" and hasattr(self.machine, "warm_up_realtime"):
-            self.machine.warm_up_realtime()     # the gantry's bins along its move, before the handshake
         self.x = self.stage.initial_state()
         self.u = np.zeros(self.stage.n_inputs)
         self.k = 0
@@ -81,18 +78,23 @@ class PlantIntegrator(SuiteNode):
         self.ready_peers: set[str] = set()
         self.self_ready = False
         self._settled_at: float | None = None
-        self._last_waiting: list[str] = []
         self.follow_run_status()
         if self.stage.drive is not None and len(self.stage.drive.ctrls) == 1:
             # the drive closes the velocity loop: controller.k_p, k_i and V_max change here (kv
             # and k_FF on axis_controller, which runs the position loop)
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.drive.set_gains)
+        # the handshake (and its first line: what the plant waits for) before the warm-up, which
+        # takes a second on a loaded machine; "ready" comes from a timer, after it
         self.announce_ready_when([(self.pub_state, "state")], [self.sub_cmd])
         self.watch_lockstep_progress("command from axis_controller")
+        self.stage.warm_up()        # start-up work, not the first period's (lockstep or realtime)
+        if self.mode == "realtime" and hasattr(self.machine, "warm_up_realtime"):
+            self.machine.warm_up_realtime()     # the gantry's bins along its move, before the handshake
 
     def on_ready(self) -> None:
         self.self_ready = True
         self._startup.feed()
+        self._wait_report.restart()
         # on the steady clock: with use_sim_time ROS time stands still until the first /clock
         self._peer_timer = self.create_timer(0.05, self.try_start, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
@@ -101,27 +103,40 @@ class PlantIntegrator(SuiteNode):
             self.ready_peers.add(msg.node)
             self.try_start()
 
-    def waiting_for(self) -> list[str]:
-        """The peers tick 0 waits for: ``wait_for`` if given, else the graph's nodes and any
-        recorder on the graph, until each has said ready; and the state's subscribers."""
-        out = [n for n in self.run_peers() if n != self.get_name() and n not in self.ready_peers]
-        if not out and self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
-            out.append("the state's subscribers to match")
-        return out
+    def waiting_for(self) -> tuple[list[str], list[str]]:
+        """(what tick 0 waits for, the peers that have said ready). Tick 0 waits for the
+        peers (``wait_for`` if given, else the graph's nodes and any recorder on the graph)
+        until each has said ready, then for the state's subscribers. Only what is missing is
+        named: a peer not on the graph; peers on the graph that are not ready yet wait
+        themselves and log what for, so they are named only when nothing else is missing."""
+        peers = [n for n in self.run_peers() if n != self.get_name()]
+        pending = [n for n in peers if n not in self.ready_peers]
+        ready = [n for n in peers if n in self.ready_peers]
+        if pending:
+            ns = self.get_namespace()
+            on_graph = {n for n, nns in self.get_node_names_and_namespaces() if nns == ns}
+            absent = [n for n in pending if n not in on_graph]
+            if absent:
+                up = [n for n in pending if n in on_graph]
+                return ([f"{n} (not on the graph)" for n in absent],
+                        ready + [f"{n} (up, waiting itself)" for n in up])
+            return [f"'ready' from {', '.join(pending)} (up; each logs what it waits for)"], ready
+        if self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
+            return ["the state's subscribers to match"], ready
+        return [], ready
 
     def try_start(self) -> None:
         if self.started or not self.self_ready:
             return
-        waiting = self.waiting_for()
+        waiting, arrived = self.waiting_for()
         if waiting:
             self._settled_at = None
             if self._startup.expired():
                 self._peer_timer.cancel()
                 self.give_up(f"the run did not start within {self._startup.timeout:g} s: waiting for "
-                             + ", ".join(waiting))
-            elif waiting != self._last_waiting:
-                self.get_logger().info(f"waiting for {', '.join(waiting)}")
-            self._last_waiting = waiting
+                             + "; ".join(waiting))
+            elif self._wait_report.due():
+                self.log_wait(waiting, arrived)
             return
         # every peer said ready: give a writer that matched its readers only now (a recorder
         # discovered late) a moment for the reverse match before tick 0

@@ -9,13 +9,21 @@ recorder closes its bag. The default handler would raise KeyboardInterrupt insid
 from __future__ import annotations
 
 import signal
+import time
 
-__all__ = ["REQUESTED", "install"]
+__all__ = ["REQUESTED", "STARTED_NS", "install"]
 
 #: the signals received, in order (empty: run on)
 REQUESTED: list[int] = []
 
+#: [ns, monotonic] when the process took its stop signals over (its start; None: not yet):
+#: the start-up timeout counts from it
+STARTED_NS: int | None = None
+
 
 def install() -> None:
+    global STARTED_NS
+    if STARTED_NS is None:
+        STARTED_NS = time.monotonic_ns()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: REQUESTED.append(signum))

@@ -19,6 +19,7 @@ from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER, awaits_publisher, run_peers
+from feed_axis_sim.nodes import stop
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
 from feed_axis_sim.nodes.qos import status_qos
@@ -30,6 +31,7 @@ from feed_axis_sim.sim.records import StatusSample
 from feed_axis_sim.sim.runtime.notices import Notices
 from feed_axis_sim.sim.runtime.policy import newest_seq
 from feed_axis_sim.sim.runtime.run_end import RunEnd
+from feed_axis_sim.sim.runtime.startup import StartupReport, describe_wait, missing_of
 from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
 from feed_axis_sim.sim.timebase import seconds
@@ -165,30 +167,88 @@ class SuiteNode(SuiteParameters):
         """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
         sees the subscribers the graph gives it and every subscription that
         :func:`~feed_axis_sim.graph.awaits_publisher` sees a publisher. Both sides must have
-        matched: a reader drops samples of a writer it has not discovered yet. Waiting longer
-        than ``startup_timeout`` stops the node (exit 1), naming what it waits for."""
+        matched: a reader drops samples of a writer it has not discovered yet. Meanwhile the
+        node logs every REPORT_EVERY_S what has arrived and what it still waits for, naming
+        only the nodes missing from the graph (:meth:`start_wait`); its executable said at
+        once which peers it waits for (:func:`feed_axis_sim.nodes.entry.announce_start`).
+        Waiting longer than ``startup_timeout``
+        from the process's start stops the node (exit 1), naming what it waits for."""
         peers = self.run_peers()
         self._ready_spec = (pubs, [s for s in subs
                                    if awaits_publisher(s.topic_name.rsplit("/", 1)[-1], self.mode, peers)])
-        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
+        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]), since_ns=stop.STARTED_NS)
+        self._wait_report = StartupReport()
         self._ready_timer = self.create_timer(0.005, self._check_ready)
 
-    def unmatched(self) -> list[str]:
-        """What the start-up handshake still waits for."""
+    _ready_done = False
+
+    def unmatched(self) -> bool:
+        """Does the start-up handshake still wait for a match (cheap: the match counts only)?"""
         pubs, subs = self._ready_spec
-        out = [f"{n - p.get_subscription_count()} more subscriber(s) of '{topic}' "
-               f"({', '.join(CONSUMERS.get(topic, ())) or 'the recorder'})"
-               for p, topic in pubs if p.get_subscription_count() < (n := self.expected_subscribers(topic))]
-        return out + [f"a publisher of '{s.topic_name}' ({PRODUCERS.get(s.topic_name.rsplit('/', 1)[-1], '?')})"
-                      for s in subs if s.get_publisher_count() < 1]
+        return (any(p.get_subscription_count() < self.expected_subscribers(topic) for p, topic in pubs)
+                or any(s.get_publisher_count() < 1 for s in subs))
+
+    def _graph_nodes(self, infos: Any) -> list[str]:
+        ns = self.get_namespace()
+        return [i.node_name for i in infos if i.node_namespace == ns]
+
+    def start_wait(self) -> tuple[list[str], list[str]]:
+        """(what the handshake waits for, the peers that have arrived): a node missing from the
+        graph is named with its roles ("axis_controller (publisher of 'command')"); a peer that
+        is on the graph but not matched yet is "the match of '<topic>' with <node>"; the other
+        peers have arrived."""
+        pubs, subs = self._ready_spec
+        roles: dict[str, list[str]] = {}
+        matching: list[str] = []
+        expected: list[str] = []
+        for p, topic in pubs:
+            want = list(CONSUMERS.get(topic, ()))
+            if self.expected_subscribers(topic) > len(want):
+                want.append(RECORDER)
+            expected += want
+            if p.get_subscription_count() >= self.expected_subscribers(topic):
+                continue
+            absent = missing_of(want, self._graph_nodes(self.get_subscriptions_info_by_topic(p.topic_name)))
+            for n in absent:
+                roles.setdefault(n, []).append(f"subscriber of '{topic}'")
+            if not absent:
+                matching.append(f"the match of '{topic}' with {', '.join(want)}")
+        for s in subs:
+            topic = s.topic_name.rsplit("/", 1)[-1]
+            producer = PRODUCERS.get(topic, "?")
+            expected.append(producer)
+            if s.get_publisher_count() >= 1:
+                continue
+            if producer in self._graph_nodes(self.get_publishers_info_by_topic(s.topic_name)):
+                matching.append(f"the match of '{topic}' with {producer}")
+            else:
+                roles.setdefault(producer, []).append(f"publisher of '{topic}'")
+        missing = [f"{n} ({', '.join(r)})" for n, r in roles.items()] + matching
+        waiting = set(roles) | {m.rsplit(" with ", 1)[-1] for m in matching}
+        arrived = list(dict.fromkeys(n for n in expected if n not in waiting and n != self.get_name()))
+        return missing, arrived
+
+    def log_wait(self, missing: list[str], arrived: list[str]) -> None:
+        """One line of the start-up wait on the log (INFO): what is missing, what has arrived."""
+        if missing:
+            self.get_logger().info(describe_wait(missing, arrived, self._startup.silent_for(),
+                                                 self._startup.timeout))
 
     def _check_ready(self) -> None:
-        missing = self.unmatched()
-        if missing:
-            if self._startup.expired():
-                self.give_up(f"the run did not start within {self._startup.timeout:g} s: not matched: "
-                             + "; ".join(missing))
+        if self._ready_done:
             return
+        if self.unmatched():
+            expired = self._startup.expired()
+            if expired or self._wait_report.due():
+                missing, arrived = self.start_wait()
+                if expired:
+                    self._ready_timer.cancel()
+                    self.give_up(f"the run did not start within {self._startup.timeout:g} s of the process's "
+                                 "start: waiting for " + "; ".join(missing))
+                elif missing:
+                    self.log_wait(missing, arrived)
+            return
+        self._ready_done = True
         self._ready_timer.cancel()
         # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to
         # the permanent generation: a full collection in a loop no longer traverses it.
@@ -202,17 +262,24 @@ class SuiteNode(SuiteParameters):
 
     def on_ready(self) -> None:
         """Called once this node's own topics are matched. The run starts with the plant's
-        RUNNING: a node that does not hear it within the start-up timeout stops."""
+        RUNNING: a node that does not hear it within the start-up timeout stops; meanwhile
+        it says every REPORT_EVERY_S that it waits for it."""
         self._startup.feed()
+        self._wait_report.restart()
         self._start_timer = self.create_timer(1.0, self._check_started)
 
     def _check_started(self) -> None:
         if self._cpu0 is not None:
             self._start_timer.cancel()
-        elif self._startup.expired():
+            return
+        plant = "plant_integrator"
+        what = (f"{plant} (not on the graph)" if (plant, self.get_namespace()) not in
+                self.get_node_names_and_namespaces() else f"the run's start (RUNNING from {plant})")
+        if self._startup.expired():
             self._start_timer.cancel()
-            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: "
-                         "no RUNNING from plant_integrator")
+            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: waiting for {what}")
+        elif self._wait_report.due():
+            self.log_wait([what], [])
 
     def give_up(self, text: str) -> None:
         """A bounded wait ran out: say what for, stop with exit code 1."""
@@ -284,6 +351,10 @@ class SuiteNode(SuiteParameters):
         return rec
 
     def _on_status(self, msg: Any) -> None:
+        if (msg.node == "plant_integrator" and msg.state == StatusSample.FAULT and self._cpu0 is None
+                and not self.finished and self.get_name() != "plant_integrator"):
+            # the plant gave up before tick 0: this run never started, nothing here succeeded
+            return self.give_up(f"the run did not start: plant_integrator: {msg.message}")
         if msg.node == "plant_integrator" and msg.state == StatusSample.RUNNING:
             if msg.origin_s > 0.0 and self.run_origin is None:
                 self.run_origin = msg.origin_s

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -46,7 +48,8 @@ def _finish(procs: dict[str, subprocess.Popen], timeout: float) -> dict[str, tup
 @pytest.mark.parametrize("machine, duration", [("servo_axis", "0.0"), ("stepper_stage", "0.0"), ("gantry", "0.5")])
 def test_nodes_started_one_by_one_run_a_lockstep_run_equal_to_batch(machine, duration, tmp_path):
     cfg = CONFIG / f"{machine}.yaml"
-    run = ("clock_mode:=lockstep", f"duration:={duration}")
+    # a loaded machine starts five Python processes slowly: longer than the default 60 s
+    run = ("clock_mode:=lockstep", f"duration:={duration}", "startup_timeout:=300.0")
     # record:=true: every writer waits for the recorder before tick 0, whenever its process comes up
     procs = {n: _ros2_run(n, cfg, *run, "record:=true", cwd=tmp_path) for n in NODES}
     procs[RECORDER] = _ros2_run(RECORDER, cfg, *run, "record_dir:=bags", "run_name:=standalone", cwd=tmp_path)
@@ -71,7 +74,7 @@ def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_recor
 
     from feed_axis_sim.bag.reader import read_run
     files = [CONFIG / f"{machine}.yaml", CONFIG / "realtime" / f"{machine}.yaml"]
-    run = ("clock_mode:=realtime", "duration:=2.0", f"status_file:={tmp_path / 'status'}")
+    run = ("clock_mode:=realtime", "duration:=2.0", f"status_file:={tmp_path / 'status'}", "startup_timeout:=300.0")
     procs = {n: _ros2_run(n, files, *run, "record:=true", cwd=tmp_path) for n in NODES}
     procs[RECORDER] = _ros2_run(RECORDER, files, *run, "record_dir:=bags", "run_name:=rt", cwd=tmp_path)
     res = _finish(procs, timeout=240)
@@ -86,13 +89,61 @@ def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_recor
     assert states == sorted(set(states)) and len(states) == published and 0 < published <= 2.0 * hz
 
 
-def test_a_lockstep_graph_with_a_node_missing_stops_naming_it(tmp_path):
+def _lines_with_times(proc: subprocess.Popen, t0: float, out: list[tuple[float, str]]) -> threading.Thread:
+    """Collect ``proc``'s output lines with their time since ``t0`` [s] (a thread until EOF)."""
+    def read() -> None:
+        for line in proc.stdout:
+            out.append((time.monotonic() - t0, line.rstrip()))
+    th = threading.Thread(target=read, daemon=True)
+    th.start()
+    return th
+
+
+def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_and_stops_within_the_timeout(tmp_path):
+    """The generator, the monitor and the plant started as `ros2 run` starts them, lockstep,
+    servo_axis.yaml, no controller: the plant's first line names axis_controller within 5 s
+    of its start; with startup_timeout:=20 it ends within 30 s, non-zero, and so do the
+    others (each names what it waits for; none names a node that is up)."""
     cfg = CONFIG / "servo_axis.yaml"
+    timeout = 20.0
     present = [n for n in NODES if n != "axis_controller"]
-    procs = {n: _ros2_run(n, cfg, "clock_mode:=lockstep", "startup_timeout:=5.0", cwd=tmp_path) for n in present}
-    res = _finish(procs, timeout=120)
-    code, log = res["plant_integrator"]
-    assert code == 1, log[-1500:]
-    assert "axis_controller" in log and "within 5 s" in log, log[-1500:]
-    # the others stop too: nothing waits forever
-    assert all(c != 0 for c, _ in res.values()), {n: c for n, (c, _) in res.items()}
+    logs: dict[str, list[tuple[float, str]]] = {n: [] for n in present}
+    t0 = time.monotonic()
+    procs = {n: _ros2_run(n, cfg, "clock_mode:=lockstep", f"startup_timeout:={timeout}", cwd=tmp_path)
+             for n in present}
+    readers = [_lines_with_times(p, t0, logs[n]) for n, p in procs.items()]
+    ended: dict[str, float] = {}
+    try:
+        # bounded by the nodes' own timeout: 20 s from their start, and 10 s for the rest
+        while len(ended) < len(procs) and time.monotonic() - t0 < timeout + 10.0:
+            for n, p in procs.items():
+                if n not in ended and p.poll() is not None:
+                    ended[n] = time.monotonic() - t0
+            time.sleep(0.05)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+        for th in readers:
+            th.join(timeout=5)
+    for n in present:
+        print(f"\n{n}: exit {procs[n].returncode} at {ended.get(n, float('nan')):.1f} s")
+        for t, line in logs[n]:
+            print(f"  {t:5.1f} s  {line}")
+    plant = logs["plant_integrator"]
+    assert plant, "the plant said nothing"
+    t_first, first = plant[0]
+    assert "axis_controller" in first and t_first <= 5.0, (t_first, first)
+    assert "plant_integrator" in ended and ended["plant_integrator"] <= timeout + 10.0, ended
+    assert procs["plant_integrator"].returncode == 1
+    assert any("did not start within 20 s" in line and "axis_controller" in line for _, line in plant), plant
+    # nothing waits forever, and nothing that did not run says it succeeded
+    assert all(p.returncode not in (0, None) for p in procs.values()), {n: p.returncode for n, p in procs.items()}
+    # only what is missing is named: after its first line (at once, before discovery) no
+    # node names the monitor or the generator (both up) as what it waits for
+    for n in present:
+        for _, line in logs[n][1:]:
+            if "waiting for" in line:
+                waited = line.split("waiting for", 1)[1].split("(arrived", 1)[0]
+                assert "tcp_deviation_monitor" not in waited and "setpoint_generator" not in waited, line

@@ -24,12 +24,14 @@ class ProgressWatchdog:
         [s] Silence after which :meth:`expired` is true.
     clock : NsClock
         [ns] The clock the silence is measured on.
+    since_ns : int, optional
+        [ns] The silence began then on ``clock`` (default: now), e.g. the process's start.
     """
 
-    def __init__(self, timeout: float, clock: NsClock = monotonic_ns) -> None:
+    def __init__(self, timeout: float, clock: NsClock = monotonic_ns, since_ns: int | None = None) -> None:
         self.timeout = timeout
         self.clock = clock
-        self.last_ns = clock()
+        self.last_ns = clock() if since_ns is None else min(int(since_ns), clock())
 
     def feed(self) -> None:
         """Progress now."""
