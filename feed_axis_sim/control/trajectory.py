@@ -32,7 +32,8 @@ from feed_axis_sim.control.profiles import make_move
 from feed_axis_sim.typing import FloatArray
 
 __all__ = ["TrajectoryError", "MoveLimits", "Motion", "HermiteTrajectory", "Hold", "StopRamp", "LinearMove",
-           "Chain", "GoalMove", "CommandFollower", "SetpointMux", "estimate_velocities", "plan_trajectory"]
+           "Chain", "GoalMove", "CommandFollower", "SetpointMux", "estimate_velocities", "plan_trajectory",
+           "joint_index", "check_move_target", "validate_move_goal"]
 
 Triple = tuple[FloatArray, FloatArray, FloatArray]
 """``(position [m], velocity [m/s], acceleration [m/s^2])``, each of shape (m,) over the axes."""
@@ -59,10 +60,84 @@ class MoveLimits:
 
     travel_min: tuple[float, ...]
     travel_max: tuple[float, ...]
-    v_max: float            # [m/s] the largest feed (a faster goal is clamped to it)
+    v_max: float            # [m/s] the largest feed (a faster goal is refused)
     a_max: float            # [m/s^2] path acceleration, and the braking ramp
     j_max: float            # [m/s^3] path jerk (jerk_limited)
     profile: str = "jerk_limited"     # jerk_limited | trapezoid
+
+
+def joint_index(names: Sequence[str], joint_names: Sequence[str], axis_names: Sequence[str] = ()) -> list[int]:
+    """Axis indices of ``names`` (joint names, or the machine's axis names); refuses unknown
+    and repeated names."""
+    idx = []
+    for n in names:
+        if n in joint_names:
+            i = list(joint_names).index(n)
+        elif n in axis_names:
+            i = list(axis_names).index(n)
+        else:
+            raise TrajectoryError(f"unknown joint '{n}' (this machine has {', '.join(joint_names)})")
+        if i in idx:
+            raise TrajectoryError(f"joint '{n}' given twice")
+        idx.append(i)
+    if not idx:
+        raise TrajectoryError("no joint names")
+    return idx
+
+
+def check_move_target(target: npt.ArrayLike, feed: float, lim: MoveLimits) -> FloatArray:
+    """``target`` (m,) [m] as an array when a move to it at path ``feed`` [m/s] can run within
+    ``lim``, else TrajectoryError naming why: a non-finite target or feed, a feed that is not
+    positive or above ``lim.v_max``, a target outside the travel."""
+    x: FloatArray = np.asarray(target, float)
+    if not np.all(np.isfinite(x)):
+        raise TrajectoryError(f"non-finite target {x.tolist()}")
+    if not math.isfinite(feed) or feed <= 0:
+        raise TrajectoryError(f"the feed must be finite and > 0 m/s, got {feed!r}")
+    if feed > lim.v_max:
+        raise TrajectoryError(f"feed {feed:g} m/s is above the axis limit {lim.v_max:g} m/s (limits.v_max)")
+    for i, xi in enumerate(x):
+        lo, hi = lim.travel_min[i], lim.travel_max[i]
+        if not lo <= xi <= hi:
+            raise TrajectoryError(f"target {xi:g} m of axis {i} is outside the travel {lo:g} .. {hi:g} m")
+    return x
+
+
+def validate_move_goal(axis_names: Sequence[str], targets: Sequence[float], feed: float,
+                       joint_names: Sequence[str], axes: Sequence[str], current: npt.ArrayLike,
+                       lim: MoveLimits, *, running: bool, stopped: bool, in_alarm: bool
+                       ) -> tuple[list[int], FloatArray]:
+    """Can a move_axes goal run now? (its axis indices, the full target (m,) [m]: the axes it
+    does not name keep ``current``), else TrajectoryError with the reason, in the order a
+    goal is refused: the run not started, the drive in alarm, a stopped run, unknown or
+    repeated axes, a target count that does not match, a non-finite target or feed, a feed
+    not positive or above ``lim.v_max``, a target outside the travel.
+
+    Parameters
+    ----------
+    axis_names, targets, feed
+        The goal: joint or axis names, their targets [m], the path feed [m/s].
+    joint_names, axes
+        The machine's joint names (``ros.joint_names``) and axis names, index by index.
+    current : (m,) array
+        [m] The current setpoint.
+    lim : MoveLimits
+        Travel and path limits.
+    running, stopped, in_alarm
+        The run has started; it is stopped (run_control STOP); the drive is in alarm.
+    """
+    if not running:
+        raise TrajectoryError("the run has not started")
+    if in_alarm:
+        raise TrajectoryError("the drive is in alarm (see /diagnostics): run_control RESET first")
+    if stopped:
+        raise TrajectoryError("the run is stopped (send START first)")
+    idx = joint_index(list(axis_names), joint_names, axes)
+    if len(targets) != len(idx):
+        raise TrajectoryError(f"{len(targets)} targets for {len(idx)} axes")
+    target = np.array(current, float)
+    target[idx] = np.asarray(list(targets), float)
+    return idx, check_move_target(target, float(feed), lim)
 
 
 # --- Hermite interpolation --------------------------------------------------------------------
@@ -452,7 +527,7 @@ class SetpointMux:
         return "running"
 
     def move(self, target: npt.ArrayLike, feed: float, t: float) -> GoalMove:
-        """Move to ``target`` (m,) [m] at the path feed ``feed`` [m/s] (clamped to v_max), from ``t`` [s].
+        """Move to ``target`` (m,) [m] at the path feed ``feed`` [m/s] (at most v_max), from ``t`` [s].
 
         Returns
         -------
@@ -462,18 +537,12 @@ class SetpointMux:
         Raises
         ------
         TrajectoryError
-            Stopped, a non-finite target or feed, a target outside the travel.
+            Stopped, a non-finite target or feed, a feed not positive or above v_max, a
+            target outside the travel (:func:`check_move_target`).
         """
         if self.stopped:
             raise TrajectoryError("the run is stopped (send START first)")
-        x_target: FloatArray = np.asarray(target, float)
-        if not np.all(np.isfinite(x_target)) or not math.isfinite(feed) or feed <= 0:
-            raise TrajectoryError("target and feed must be finite, the feed > 0")
-        for i, x in enumerate(x_target):
-            lo, hi = self.lim.travel_min[i], self.lim.travel_max[i]
-            if not lo <= x <= hi:
-                raise TrajectoryError(f"target {x:g} m of axis {i} is outside the travel {lo:g} .. {hi:g} m")
-        feed = min(feed, self.lim.v_max)
+        x_target = check_move_target(target, feed, self.lim)
         ramp = StopRamp(self.last[0], self.last[1], self.lim.a_max)
         goal = GoalMove(ramp, LinearMove(ramp.final, x_target, feed, self.lim))
         self._take_over("move", goal, t)

@@ -25,7 +25,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from feed_axis_sim.control.trajectory import MoveLimits, SetpointMux, TrajectoryError, plan_trajectory
+from feed_axis_sim.control.trajectory import (MoveLimits, SetpointMux, TrajectoryError, joint_index, plan_trajectory,
+                                              validate_move_goal)
 from feed_axis_sim.sim.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
 from feed_axis_sim.typing import FloatArray
@@ -63,25 +64,6 @@ def machine_limits(machine: Any, n_axes: int) -> MoveLimits:
                           sp.a_max, sp.j_max, sp.profile)
     v = getattr(getattr(machine, "setpoint", None), "v", 0.3)
     return MoveLimits((-math.inf,) * n_axes, (math.inf,) * n_axes, v, 2.0, 50.0, "jerk_limited")
-
-
-def joint_index(names: Sequence[str], joint_names: Sequence[str], axis_names: Sequence[str] = ()) -> list[int]:
-    """Axis indices of ``names`` (joint names, or the machine's axis names); refuses unknown
-    and repeated names."""
-    idx = []
-    for n in names:
-        if n in joint_names:
-            i = list(joint_names).index(n)
-        elif n in axis_names:
-            i = list(axis_names).index(n)
-        else:
-            raise TrajectoryError(f"unknown joint '{n}' (this machine has {', '.join(joint_names)})")
-        if i in idx:
-            raise TrajectoryError(f"joint '{n}' given twice")
-        idx.append(i)
-    if not idx:
-        raise TrajectoryError("no joint names")
-    return idx
 
 
 def trajectory_arrays(msg: Any, joint_names: Sequence[str], current: FloatArray
@@ -173,7 +155,7 @@ class CellInterfaces:
         node.create_subscription(JointState, str(node.suite["command_topic"]), self.on_command, 10)
         node.create_service(RunControl, "run_control", self.on_run_control)
         self.action = ActionServer(node, MoveAxes, "move_axes", self.execute,
-                                   goal_callback=lambda _g: GoalResponse.ACCEPT,
+                                   goal_callback=self.on_goal,
                                    cancel_callback=lambda _g: CancelResponse.ACCEPT)
         node.enable_runtime_node_parameter("position_tolerance", _positive_length, self.set_tolerance)
 
@@ -327,19 +309,29 @@ class CellInterfaces:
         self.tolerance = float(value)
 
     # --- the move action -----------------------------------------------------------------------
+    def check_goal(self, g: Any) -> tuple[list[int], FloatArray]:
+        """The axes and full target of MoveAxes goal ``g`` if it can run now, else
+        TrajectoryError with the reason (:func:`~feed_axis_sim.control.trajectory.validate_move_goal`)."""
+        return validate_move_goal(list(g.axis_names), list(g.target_position), float(g.feed), self.joint_names,
+                                  self.axes, self.mux.last[0], self.mux.lim, running=bool(self.node.running),
+                                  stopped=self.mux.stopped, in_alarm=bool(self.drive_state))
+
+    def on_goal(self, goal: Any) -> Any:
+        """The goal response: REJECT a goal that cannot run, its reason on the log and
+        /diagnostics (a WARN), ACCEPT the others."""
+        try:
+            self.check_goal(goal)
+        except TrajectoryError as err:
+            self.refuse("move_axes goal", str(err))
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
     async def execute(self, handle: Any) -> Any:
         node, g = self.node, handle.request
         fut: Future[tuple[str, Any]] = Future()
         try:
-            if not node.running:
-                raise TrajectoryError("the run has not started")
-            if self.drive_state:
-                raise TrajectoryError(self.IN_ALARM)
-            idx = joint_index(list(g.axis_names), self.joint_names, self.axes)
-            if len(g.target_position) != len(idx):
-                raise TrajectoryError(f"{len(g.target_position)} targets for {len(idx)} axes")
-            target = np.array(self.mux.last[0], float)
-            target[idx] = np.asarray(g.target_position, float)
+            # checked again: the run may have stopped or alarmed since the goal response
+            idx, target = self.check_goal(g)
             t = node.now()
             chain = self.mux.move(target, float(g.feed), t)      # raises when refused
         except TrajectoryError as err:
@@ -350,9 +342,8 @@ class CellInterfaces:
         self.watch_commands(True)
         self.n_goals += 1
         self.goal = _Goal(handle, fut, t, idx, chain.final)
-        feed = min(float(g.feed), self.mux.lim.v_max)
         node.get_logger().info(f"move_axes: {[self.axes[i] for i in idx]} to {target[idx].tolist()} m at "
-                               f"{feed:g} m/s ({chain.duration:.3f} s planned)")
+                               f"{float(g.feed):g} m/s ({chain.duration:.3f} s planned)")
         done = await fut
         assert done is not None         # end_goal sets the result
         status, result = done

@@ -193,3 +193,41 @@ def test_an_input_received_while_stopped_waits_for_start(kind):
         assert mux.sample(2.5)[0][0] == pytest.approx(0.3)
     else:
         assert mux.sample(2.0)[0][0] == 0.25
+
+
+LIM2 = MoveLimits((0.0, -0.1), (0.8, 0.1), 0.6, 4.0, 200.0, "jerk_limited")
+
+
+@pytest.mark.parametrize("names, targets, feed, state, why", [
+    (["x"], [0.5], 0.1, {"running": False}, "has not started"),
+    (["x"], [0.5], 0.1, {"in_alarm": True}, "in alarm"),
+    (["x"], [0.5], 0.1, {"stopped": True}, "stopped"),
+    (["q"], [0.5], 0.1, {}, "unknown joint 'q'"),
+    (["x", "x"], [0.5, 0.5], 0.1, {}, "given twice"),
+    ([], [], 0.1, {}, "no joint names"),
+    (["x"], [0.5, 0.6], 0.1, {}, "2 targets for 1 axes"),
+    (["x"], [0.9], 0.1, {}, "outside the travel 0 .. 0.8"),
+    (["y"], [-0.2], 0.1, {}, "axis 1 is outside the travel"),
+    (["x"], [float("nan")], 0.1, {}, "non-finite target"),
+    (["x"], [0.5], 0.0, {}, "finite and > 0"),
+    (["x"], [0.5], -0.1, {}, "finite and > 0"),
+    (["x"], [0.5], float("nan"), {}, "finite and > 0"),
+    (["x"], [0.5], float("inf"), {}, "finite and > 0"),
+    (["x"], [0.5], 0.61, {}, "above the axis limit 0.6 m/s"),
+], ids=["not-running", "alarm", "stopped", "unknown-axis", "repeated-axis", "no-axis", "count", "travel",
+        "travel-axis-1", "nan-target", "zero-feed", "negative-feed", "nan-feed", "inf-feed", "feed-above-limit"])
+def test_a_move_goal_that_cannot_run_is_refused_with_its_reason(names, targets, feed, state, why):
+    from feed_axis_sim.control.trajectory import validate_move_goal
+    kw = {"running": True, "stopped": False, "in_alarm": False, **state}
+    with pytest.raises(TrajectoryError, match=why.replace(".", r"\.").replace("(", r"\(")):
+        validate_move_goal(names, targets, feed, ("x", "y"), ("x", "y"), [0.4, 0.0], LIM2, **kw)
+
+
+def test_a_move_goal_that_can_run_gives_its_axes_and_the_full_target():
+    from feed_axis_sim.control.trajectory import validate_move_goal
+    idx, target = validate_move_goal(["y"], [0.05], 0.6, ("x", "y"), ("ax", "ay"), [0.4, 0.0], LIM2,
+                                     running=True, stopped=False, in_alarm=False)
+    assert idx == [1] and target.tolist() == [0.4, 0.05]
+    idx, _ = validate_move_goal(["ax"], [0.0], 0.1, ("x", "y"), ("ax", "ay"), [0.4, 0.0], LIM2,
+                                running=True, stopped=False, in_alarm=False)     # an axis name
+    assert idx == [0]

@@ -47,6 +47,10 @@ class Client:
         self.setpoints: list = []
         self.node.create_subscription(JointState, "joint_states", self.joints.append, 50)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
+        from rcl_interfaces.msg import Log
+        self.log: list = []          # /rosout: what the nodes log
+        self.node.create_subscription(Log, "/rosout", self.log.append, QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self._setpoint_sub = None
         self._setpoint_args = (AxisSetpoint, "setpoint", self.setpoints.append, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -142,12 +146,31 @@ def servo(quiet_config):
         stop(proc)
 
 
-def _goal(client: Client, target: float, feed: float):
-    goal = client.MoveAxes.Goal(axis_names=["x"], target_position=[target], feed=feed)
+def _send_goal(client: Client, target: float | list[float], feed: float, axes: list[str] | None = None):
+    """(the goal handle, accepted or not; its feedback as it comes)."""
+    targets = target if isinstance(target, list) else [target]
+    goal = client.MoveAxes.Goal(axis_names=axes or ["x"], target_position=targets, feed=feed)
     feedback: list = []
     handle = client.wait(client.move.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback)))
+    return handle, feedback
+
+
+def _goal(client: Client, target: float, feed: float):
+    handle, feedback = _send_goal(client, target, feed)
     assert handle.accepted
     return handle, feedback
+
+
+def _rejected_with(client: Client, why: str, *goal: object, **kw: object) -> None:
+    """The goal is rejected at the goal response, and the generator logs why (/rosout) and
+    says it on /diagnostics."""
+    n_log = len(client.log)
+    handle, _ = _send_goal(client, *goal, **kw)      # type: ignore[arg-type]
+    assert not handle.accepted
+    logged = lambda: any(m.name.endswith("setpoint_generator") and "move_axes goal refused" in m.msg  # noqa: E731
+                         and why in m.msg for m in client.log[n_log:])
+    assert client.spin(until=logged, timeout=10), [m.msg for m in client.log[n_log:]]
+    assert client.spin(until=_warned(client, why), timeout=5)
 
 
 def _peak_following_error(result) -> float:
@@ -211,11 +234,19 @@ def test_an_out_of_range_gain_is_refused_with_a_reason(servo):
     assert not r.successful and "kv_per_min" in r.reason
 
 
-def test_move_axes_refuses_a_target_outside_the_travel(servo):
-    handle, _ = _goal(servo, 0.95, 0.1)
-    res = servo.wait(handle.get_result_async())
-    assert res.status == 6 and not res.result.success        # ABORTED
-    assert "outside the travel" in res.result.message
+@pytest.mark.parametrize("goal, why", [
+    ((0.5, 0.1, ["q"]), "unknown joint 'q'"),
+    ((0.95, 0.1), "outside the travel"),
+    ((0.3, 0.0), "the feed must be finite and > 0"),
+    ((0.3, -0.1), "the feed must be finite and > 0"),
+    ((0.3, float("nan")), "the feed must be finite and > 0"),
+    ((0.3, 0.7), "above the axis limit 0.6 m/s"),
+    ((float("nan"), 0.1), "non-finite target"),
+    (([0.3, 0.4], 0.1), "2 targets for 1 axes"),
+], ids=["unknown-axis", "travel", "zero-feed", "negative-feed", "nan-feed", "feed-above-limit", "nan-target",
+        "count"])
+def test_move_axes_rejects_a_goal_that_cannot_run_at_the_goal_response(servo, goal, why):
+    _rejected_with(servo, why, *goal)
 
 
 def _warned(client: Client, text: str):
@@ -278,9 +309,7 @@ def test_run_control_stop_holds_the_position(servo):
     finally:
         servo.watch_setpoints(False)
     assert _settled_at(servo, held)
-    handle, _ = _goal(servo, 0.3, 0.1)               # stopped: goals are refused
-    res = servo.wait(handle.get_result_async())
-    assert not res.result.success and "stopped" in res.result.message
+    _rejected_with(servo, "the run is stopped", 0.3, 0.1)       # stopped: goals are rejected
     resp = servo.wait(servo.run_control.call_async(servo.RunControl.Request(action=servo.RunControl.Request.START)))
     assert resp.success
 
@@ -302,9 +331,7 @@ def test_reset_acknowledges_a_drive_alarm_at_the_actual_position(servo):
     finally:
         assert servo.set_controller("limits.following_error_limit", 2.0e-2).successful
     assert servo.spin(until=lambda: abs(servo.joints[-1].velocity[0]) < 1e-5, timeout=10)   # halted
-    handle, _ = _goal(servo, 0.3, 0.1)
-    res = servo.wait(handle.get_result_async())
-    assert not res.result.success and "RESET first" in res.result.message
+    _rejected_with(servo, "the drive is in alarm", 0.3, 0.1)    # rejected at the goal response
     # every other input says the same while the drive is in alarm: a trajectory, START
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -330,11 +357,12 @@ def test_reset_acknowledges_a_drive_alarm_at_the_actual_position(servo):
     assert servo.wait(servo.run_control.call_async(start)).success     # and stays acknowledged
     deadline = time.monotonic() + 10
     while True:                     # the alarm clears within a tick of the takeover
-        handle, _ = _goal(servo, x0 + 0.01, 0.05)
-        res = servo.wait(handle.get_result_async(), timeout=25)
-        if res.result.success or "RESET first" not in res.result.message or time.monotonic() > deadline:
+        handle, _ = _send_goal(servo, x0 + 0.01, 0.05)
+        if handle.accepted or time.monotonic() > deadline:
             break
         servo.spin(0.1)
+    assert handle.accepted
+    res = servo.wait(handle.get_result_async(), timeout=25)
     assert res.result.success, res.result.message
 
 
@@ -350,9 +378,10 @@ def test_a_second_machine_answers_under_its_own_namespace(servo, tmp_path, quiet
         assert client.move.wait_for_server(timeout_sec=30)
         assert client.run_started()
         assert {ns for n, ns in client.node.get_node_names_and_namespaces() if n == "setpoint_generator"} == {"/", "/m2"}
-        handle, _ = _goal(client, 0.95, 0.1)
-        res = client.wait(handle.get_result_async(), timeout=25)
-        assert not res.result.success and "outside the travel" in res.result.message
+        handle, _ = _send_goal(client, 0.95, 0.1)
+        assert not handle.accepted
+        assert client.spin(until=lambda: any(m.name == "m2.setpoint_generator" and "outside the travel" in m.msg
+                                             for m in client.log), timeout=10)
         n_root = len(servo.joints)
         servo.spin(0.5)
         assert len(servo.joints) > n_root                  # the root machine runs on
