@@ -11,10 +11,10 @@ from __future__ import annotations
 import struct
 
 from feed_axis_sim.bag.errors import BagError
-from feed_axis_sim.sim.timebase import to_ns
+from feed_axis_sim.sim.timebase import split_ns, to_ns
 
 __all__ = ["CDR_BE", "CDR_LE", "CdrError", "little_endian", "header_stamp_ns", "header_stamp_seq",
-           "ENCAPSULATION_NAMES"]
+           "shift_header_stamp", "ENCAPSULATION_NAMES"]
 
 CDR_BE = b"\x00\x00"
 CDR_LE = b"\x00\x01"
@@ -100,3 +100,22 @@ def header_stamp_seq(data: bytes | memoryview, topic: str) -> tuple[int, int] | 
     if off + 8 > len(data):
         return None
     return to_ns(sec, nsec), int(_SEQ[le].unpack_from(data, off)[0])
+
+
+def shift_header_stamp(data: bytes | memoryview, delta_ns: int, topic: str) -> bytes:
+    """The payload of a message whose first field is a ``std_msgs/Header`` with
+    ``header.stamp`` moved by ``delta_ns`` [ns] (the rest unchanged): a realtime run read on
+    its own timebase, from its tick 0 (:func:`feed_axis_sim.bag.reader.stamp_origin_ns`).
+
+    Raises
+    ------
+    CdrError
+        Unsupported encapsulation, or a payload too short to hold the stamp.
+    """
+    le = little_endian(data, topic)
+    if len(data) < 12:
+        raise CdrError(f"topic '{topic}': a {len(data)}-byte payload cannot hold header.stamp")
+    sec, nsec = _STAMP[le].unpack_from(data, 4)
+    out = bytearray(data)
+    _STAMP[le].pack_into(out, 4, *split_ns(to_ns(sec, nsec) + delta_ns))
+    return bytes(out)

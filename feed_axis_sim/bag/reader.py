@@ -10,14 +10,17 @@ from typing import Any, Iterator
 import yaml
 from rosbags.highlevel import AnyReader
 
-from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian
+from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian, shift_header_stamp
 from feed_axis_sim.bag.columns import RawMessage, stamp_of
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.typestore import BagTypes, typestore
 from feed_axis_sim.params import load_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "mcap_file", "iter_bag", "iter_payloads", "bag_custom_data"]
+           "ReadState", "mcap_file", "iter_bag", "iter_payloads", "bag_custom_data", "stamp_origin_ns"]
+
+#: how many messages from a bag's start :func:`stamp_origin_ns` reads for the plant's RUNNING
+ORIGIN_SCAN = 10_000
 
 
 @dataclass
@@ -77,13 +80,54 @@ def bag_custom_data(path: str | Path) -> dict[str, str]:
     return {}
 
 
+def stamp_origin_ns(path: str | Path) -> int:
+    """[ns] The run's tick 0 on the timebase of its stamps: the header stamp of the plant's
+    first RUNNING status. A realtime run is stamped on ROS time (t0 + seq x period); a
+    lockstep run, and a realtime one recorded before stamps were ROS time, from 0 (its
+    RUNNING is stamped 0). 0 when none is found among the first ORIGIN_SCAN messages (a run
+    that never started, a foreign bag).
+
+    The readers of the analysis (:func:`iter_payloads`, :func:`iter_bag`,
+    :func:`iter_messages`) give every stamp relative to it, so a realtime bag is analysed,
+    compared and replayed on the same timebase as a lockstep or batch one."""
+    state = ReadState()
+    types = BagTypes(state.schemas)
+    try:
+        for n, (topic, msgtype, _, data) in enumerate(iter_mcap_raw(path, state)):
+            if n >= ORIGIN_SCAN:
+                break
+            if topic.rstrip("/").rsplit("/", 1)[-1] != "run_status":
+                continue
+            little_endian(data, topic)
+            msg = types.get(msgtype).deserialize_cdr(data, msgtype)
+            if getattr(msg, "node", "") == "plant_integrator" and int(getattr(msg, "state", -1)) == 1:
+                return stamp_of(msg)
+    except (BagError, KeyError, ValueError, TypeError, AttributeError):
+        pass            # unreadable or foreign: read on the stamps as recorded
+    return 0
+
+
+def _header_first(ts: Any, msgtype: str) -> bool:
+    """The type starts with ``std_msgs/Header header`` (its stamp can be moved)."""
+    try:
+        f = ts.fielddefs[msgtype][1]
+        return bool(f[0][0] == "header" and f[0][1][1] == "std_msgs/msg/Header")
+    except (KeyError, IndexError, TypeError):
+        return False
+
+
 def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:
-    """(topic, log time [ns], message) in time order, streamed."""
+    """(topic, log time [ns], message) in time order, streamed; stamps and log times relative
+    to the run's tick 0 (:func:`stamp_origin_ns`)."""
     path = Path(path)
+    origin = stamp_origin_ns(path) if path.exists() else 0
     try:
         with AnyReader([path], default_typestore=typestore()) as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
+            shift = {c.topic: bool(origin) and _header_first(reader.typestore, c.msgtype) for c in conns}
             for conn, t, raw in reader.messages(connections=conns):
+                if shift[conn.topic]:
+                    raw, t = shift_header_stamp(raw, -origin, conn.topic), t - origin
                 yield conn.topic, t, reader.deserialize(raw, conn.msgtype)
     except BagError:
         raise
@@ -169,7 +213,8 @@ def iter_raw(path: str | Path, topics: list[str] | None = None) -> Iterator[tupl
 
 
 def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple[str, int, Any]]:
-    """(topic, header stamp [ns], deserialised message) in file order, tolerant of a cut file.
+    """(topic, header stamp [ns], deserialised message) in file order, tolerant of a cut file;
+    stamps relative to the run's tick 0 (:func:`stamp_origin_ns`).
 
     Messages are decoded with the definitions the bag carries (its MCAP schemas), so a bag
     stays readable after a .msg file of the project has changed; the project's typestore
@@ -182,9 +227,14 @@ def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple
     """
     state = state if state is not None else ReadState()
     types = BagTypes(state.schemas)
+    origin = stamp_origin_ns(path)
+    shift: dict[tuple[str, str], bool] = {}
     for topic, msgtype, _, data in iter_mcap_raw(path, state):
         little_endian(data, topic)
-        msg = types.get(msgtype).deserialize_cdr(data, msgtype)
+        ts = types.get(msgtype)
+        if origin and shift.setdefault((topic, msgtype), _header_first(ts, msgtype)):
+            data = shift_header_stamp(data, -origin, topic)
+        msg = ts.deserialize_cdr(data, msgtype)
         yield topic, stamp_of(msg), msg
 
 
@@ -200,7 +250,8 @@ def _stream_layout(ts: Any, msgtype: str) -> bool:
 
 def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = frozenset({"run_status"})
                   ) -> Iterator[tuple[str, int, int, Any, str]]:
-    """(topic, header stamp [ns], seq, payload, node) in file order, tolerant of a cut file.
+    """(topic, header stamp [ns], seq, payload, node) in file order, tolerant of a cut file;
+    stamps relative to the run's tick 0 (:func:`stamp_origin_ns`, the payloads' own too).
 
     The payload of a stream type (header and uint64 seq first) stays raw CDR
     (:class:`~feed_axis_sim.bag.columns.RawMessage`, decoded later in column blocks);
@@ -213,14 +264,18 @@ def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = 
         A payload in another encapsulation than CDR_LE / CDR_BE (names the topic).
     """
     types = BagTypes(state.schemas)
-    known: dict[tuple[str, str], tuple[Any, bool]] = {}
+    origin = stamp_origin_ns(path)
+    known: dict[tuple[str, str], tuple[Any, bool, bool]] = {}
     for topic, msgtype, _, data in iter_mcap_raw(path, state):
         entry = known.get((topic, msgtype))
         if entry is None:
             ts = types.get(msgtype)
             base = topic.rstrip("/").rsplit("/", 1)[-1]
-            entry = known[(topic, msgtype)] = (ts, base not in decoded and _stream_layout(ts, msgtype))
-        ts, stream = entry
+            entry = known[(topic, msgtype)] = (ts, base not in decoded and _stream_layout(ts, msgtype),
+                                                bool(origin) and _header_first(ts, msgtype))
+        ts, stream, shifted = entry
+        if shifted:         # the run's own timebase: from its tick 0
+            data = shift_header_stamp(data, -origin, topic)
         if stream:
             head = header_stamp_seq(data, topic)
             if head is not None:

@@ -16,7 +16,6 @@ from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.runtime.alarm import DriveAlarm
@@ -38,8 +37,8 @@ class AxisController(SuiteNode):
         self.d_sp = self.rates.divider(self.rates.setpoint_hz)
         qos = stream_qos(self.mode)
         self.pub_cmd = self.create_publisher(DriveCommand, "command", qos)
-        subs = [self.create_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
-                self.create_subscription(PlantState, "state", self.on_state, qos)]
+        subs = [self.stream_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
+                self.stream_subscription(PlantState, "state", self.on_state, qos)]
         self.last_cmd: CommandSample | None = None
         self.stale = StaleInputs(("setpoint", "state"), self.loop_time_ns)
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.command, handle_in_realtime=False,
@@ -83,7 +82,7 @@ class AxisController(SuiteNode):
     def command(self, sp: Any, st: StateSample) -> None:
         cmd = self.stage.update(sp, st)
         self.alarm.count(cmd)
-        self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
+        self.publish_stream(self.pub_cmd, "command", self.to_msg(cmd, DriveCommand))
 
     def respond(self, st: StateSample) -> None:
         """Realtime: command k for state k, from setpoint k (the generator runs a sample ahead).
@@ -94,7 +93,7 @@ class AxisController(SuiteNode):
             return
         self.last_cmd = cmd = self.stage.update(self.join.setpoint_for(st), st)
         self.alarm.count(cmd)
-        self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
+        self.publish_stream(self.pub_cmd, "command", self.to_msg(cmd, DriveCommand))
         edge = self.alarm.edge(cmd, str(self.stage.report().get("alarm", "")))
         if edge:        # a drive-state change on run_status, for the cell (MoveAxes, RESET)
             self.publish_status(StatusSample.RUNNING, edge)
@@ -112,7 +111,7 @@ class AxisController(SuiteNode):
             self.report_stale(what, producer, age, seq)
         if self.stale.stale["state"] and self.last_cmd is not None:
             cmd = safe_command(self.last_cmd, st.seq, self.rates.control_hz)
-            self.publish_stream(self.pub_cmd, "command", record_to_msg(cmd, DriveCommand))
+            self.publish_stream(self.pub_cmd, "command", self.to_msg(cmd, DriveCommand))
 
     def report_stale(self, what: str, producer: str, age: float, seq: int) -> None:
         """At once, on run_status, /diagnostics and the log."""

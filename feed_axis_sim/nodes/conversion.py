@@ -14,9 +14,10 @@ from feed_axis_sim.sim.timebase import split_ns, stamp_of
 __all__ = ["stamp_of", "msg_to_record", "record_to_msg"]
 
 
-def msg_to_record(msg: Any, rec_cls: type) -> Any:
-    """The record of a received message (inverse of :func:`record_to_msg`, bit-exact floats)."""
-    kw: dict[str, Any] = {"stamp_ns": stamp_of(msg)}
+def msg_to_record(msg: Any, rec_cls: type, origin_ns: int = 0) -> Any:
+    """The record of a received message (inverse of :func:`record_to_msg`, bit-exact floats);
+    its ``stamp_ns`` relative to ``origin_ns`` (the run's tick 0 on ROS time in realtime)."""
+    kw: dict[str, Any] = {"stamp_ns": stamp_of(msg) - origin_ns}
     for name, kind in field_plan(rec_cls):
         v = getattr(msg, name)
         if isinstance(v, array.array):         # float64[]
@@ -29,10 +30,11 @@ def msg_to_record(msg: Any, rec_cls: type) -> Any:
     return rec_cls(**kw)
 
 
-def record_to_msg(rec: Any, msg_cls: type) -> Any:
-    """A ROS message from a record of :mod:`feed_axis_sim.sim.records` (same field names)."""
+def record_to_msg(rec: Any, msg_cls: type, origin_ns: int = 0) -> Any:
+    """A ROS message from a record of :mod:`feed_axis_sim.sim.records` (same field names),
+    stamped ``origin_ns + rec.stamp_ns`` (the run's tick 0 on ROS time in realtime)."""
     msg = msg_cls()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(rec.stamp_ns)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(origin_ns + rec.stamp_ns)
     for name, kind, v in record_items(rec):
         if kind is FieldKind.ARRAY:
             v = array.array("d", np.asarray(v, dtype=np.float64).tobytes())

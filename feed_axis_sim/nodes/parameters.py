@@ -23,7 +23,7 @@ __all__ = ["SUITE_PARAMETERS", "NODE_PARAMETER_SPECS", "SuiteParameters", "param
 #: node-level parameters (not part of a machine's parameter file); none is needed to start
 #: a machine's nodes one by one with the parameter file alone
 SUITE_PARAMETERS = {"record": False, "wait_for": "", "startup_timeout": 60.0, "status_file": "",
-                    "record_dir": "", "run_name": ""}
+                    "record_dir": "", "run_name": "", "publish_clock": False}
 
 #: what the node-level parameters mean: SUITE_PARAMETERS and the generator's cell interfaces
 #: (nodes/cell.py CELL_PARAMETERS); their defaults stay with those dictionaries
@@ -37,6 +37,8 @@ NODE_PARAMETER_SPECS: dict[str, Spec] = {
                                 "stops with exit code 1, naming what it waits for"),
     "status_file": Spec(doc="prefix of the node report the launcher collects (<status_file>.<node>.json; '' = none)"),
     "record_dir": Spec(doc="recorder: the directory of the bags ('' = bags)"),
+    "publish_clock": Spec(doc="realtime: the plant also publishes /clock (its ROS time of each tick; lockstep "
+                              "always publishes simulated time, use_sim_time never)"),
     "run_name": Spec(doc="recorder: the bag's name ('' = run_<date>_<time>)"),
     "command_topic": Spec(doc="ros2_control position commands (sensor_msgs/JointState) on this topic"),
     "position_tolerance": Spec(unit="m", min=0.0, min_exclusive=True,

@@ -12,6 +12,7 @@ velocity loop) until commands arrive in their slots again.
 from __future__ import annotations
 
 import array
+import dataclasses
 import json
 import math
 import os
@@ -31,7 +32,6 @@ from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
 from feed_axis_sim.sim.runtime.pacing import PeriodsDue
@@ -52,12 +52,16 @@ class PlantIntegrator(SuiteNode):
         qos = stream_qos(self.mode)
         self.pub_state = self.create_publisher(PlantState, "state", qos)
         # relative: /clock in the root namespace (what use_sim_time nodes read), /NS/clock for a
-        # namespaced machine, so two machines in one graph keep their own simulated time
-        self.pub_clock = self.create_publisher(Clock, "clock", qos)
+        # namespaced machine, so two machines in one graph keep their own simulated time.
+        # Lockstep only (simulated time), or realtime with publish_clock (the plant's ROS time
+        # of each tick); never over an external /clock
+        self.pub_clock = (self.create_publisher(Clock, "clock", qos)
+                          if not self.use_sim_time and (self.mode == "lockstep" or self.suite["publish_clock"])
+                          else None)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.d_joints = self.rates.divider(self.rates.joint_states_hz)
         self.joint_names = list(self.cfg.ros.joint_names)
-        self.sub_cmd = self.create_subscription(DriveCommand, "command", self.on_command, qos)
+        self.sub_cmd = self.stream_subscription(DriveCommand, "command", self.on_command, qos)
         self.x = self.stage.initial_state()
         self.u = np.zeros(self.stage.n_inputs)
         self.k = 0
@@ -149,8 +153,14 @@ class PlantIntegrator(SuiteNode):
         self.started = True
         self.mark_run_start()
         self.wall_start = time.perf_counter()
-        self.t_start = float(seconds(self.pace.start()))
+        start_ns = self.pace.start()
+        # the stamps' origin: the node clock at tick 0 (ROS time, read at the loop clock's
+        # reading; with use_sim_time both are the external /clock); lockstep: 0
+        origin_ns = start_ns if self.use_sim_time else self.ros_now_ns()
+        self.t_start = float(seconds(start_ns))
         self.run_origin = self.t_start
+        if self.mode == "realtime":
+            self.set_stamp_origin(origin_ns)
         self.started_at = time.time()
         self.publish_status(StatusSample.RUNNING)      # realtime: with t_start, the suite's tick 0
         self.publish_state()
@@ -161,12 +171,12 @@ class PlantIntegrator(SuiteNode):
 
     def publish_state(self) -> None:
         st = self.stage.observe(self.x, self.u, self.k, self.rates.control_hz)
-        self.publish_stream(self.pub_state, "state", record_to_msg(st, PlantState))
+        self.publish_stream(self.pub_state, "state", self.to_msg(st, PlantState))
         if self.k % self.d_joints == 0:
             self.publish_joint_states(st)
-        if self.k % self.d_clock == 0 and not self.use_sim_time:     # else the external /clock
+        if self.k % self.d_clock == 0 and self.pub_clock is not None:
             clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = split_ns(st.stamp_ns)
+            clock.clock.sec, clock.clock.nanosec = split_ns((self.stamp_origin_ns or 0) + st.stamp_ns)
             self.pub_clock.publish(clock)
         now = time.perf_counter()
         if self.status_file and now - self._last_progress > 0.2:
@@ -179,7 +189,7 @@ class PlantIntegrator(SuiteNode):
         js = JointState(name=self.joint_names, position=array.array("d", st.axis_position.tobytes()),
                         velocity=array.array("d", st.axis_velocity.tobytes()),
                         effort=array.array("d", st.motor_torque.tobytes()))
-        js.header.stamp.sec, js.header.stamp.nanosec = split_ns(st.stamp_ns)
+        js.header.stamp.sec, js.header.stamp.nanosec = split_ns((self.stamp_origin_ns or 0) + st.stamp_ns)
         js.header.frame_id = self.cfg.ros.frame_id
         self.pub_joints.publish(js)
 
@@ -280,7 +290,10 @@ class PlantIntegrator(SuiteNode):
         wall = time.perf_counter() - self.wall_start if self.wall_start else 0.0
         origin = self.t_start if self.mode == "realtime" and self.started else 0.0
         rec = self.status(state, self.sim_time(), wall, self.k, message, origin)
-        self.pub_status.publish(record_to_msg(rec, RunStatus))
+        if self.mode == "realtime" and not self.started:        # before tick 0: at its ROS time
+            rec = dataclasses.replace(rec, stamp_ns=self.ros_now_ns())
+        # realtime: stamped t0 + k x period on ROS time (RUNNING: t0 itself, the run's origin)
+        self.pub_status.publish(self.to_msg(rec, RunStatus))
 
     def on_run_end(self) -> None:
         pass        # the plant ends the run itself

@@ -23,7 +23,6 @@ from rosgraph_msgs.msg import Clock
 from feed_axis_sim.nodes.cell import CELL_PARAMETERS, CellInterfaces
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import LoopTimer
 from feed_axis_sim.sim.runtime.lookahead import Lookahead
@@ -47,8 +46,10 @@ class SetpointGenerator(SuiteNode):
         self.loop = LoopTimer(period_ns(self.rates.setpoint_hz), self.loop_time_ns)
         self.running = False
         self.follow_run_status()
-        clock = self.create_subscription(Clock, "clock", self.on_clock, qos)   # this machine's own
-        self.announce_ready_when([(self.pub, "setpoint")], [clock])
+        # lockstep: paced by this machine's own /clock; realtime: its timer (the plant publishes
+        # no /clock there)
+        subs = [self.create_subscription(Clock, "clock", self.on_clock, qos)] if self.mode == "lockstep" else []
+        self.announce_ready_when([(self.pub, "setpoint")], subs)
         self.watch_lockstep_progress("/clock from plant_integrator")
         self.cell: CellInterfaces | None = None
         if self.mode == "realtime":
@@ -91,7 +92,7 @@ class SetpointGenerator(SuiteNode):
         reader on a loaded machine): the look-ahead publishes it again on the next clock.
         rclpy raises a RuntimeError when rcl_publish fails."""
         try:
-            self.publish_stream(self.pub, "setpoint", record_to_msg(self.stage.sample(j), self.setpoint_msg))
+            self.publish_stream(self.pub, "setpoint", self.to_msg(self.stage.sample(j), self.setpoint_msg))
         except RuntimeError as err:
             self.warn_once("history_full", f"setpoint {j} not published ({err}): publishing resumes on the next clock")
             return False
@@ -104,7 +105,7 @@ class SetpointGenerator(SuiteNode):
         self.loop.tick()
         for j in self.samples.due():
             sample = self.stage.sample(j) if self.cell is None else self.cell.sample(j)
-            self.publish_stream(self.pub, "setpoint", record_to_msg(sample, self.setpoint_msg))
+            self.publish_stream(self.pub, "setpoint", self.to_msg(sample, self.setpoint_msg))
 
     def now(self) -> float:
         """Realtime: the generator's time since the start [s] (its setpoint stamps' clock)."""

@@ -7,6 +7,7 @@ core; what a node decides about time, order and silence is in :mod:`feed_axis_si
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import os
@@ -34,7 +35,7 @@ from feed_axis_sim.sim.runtime.run_end import RunEnd
 from feed_axis_sim.sim.runtime.startup import StartupReport, describe_wait, missing_of
 from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.sim.timebase import seconds, stamp_of
 
 __all__ = ["FLUSH_S", "SuiteNode"]
 
@@ -60,6 +61,9 @@ class SuiteNode(SuiteParameters):
         # realtime on an external /clock (a cell simulator, a bag played with --clock): the
         # loops pace on ROS time; the node's timers follow it by themselves
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._held: list[tuple[Callable[[Any], None], Any]] = []
+        if self.mode == "lockstep":
+            self.stamp_origin_ns = 0
         self.notices = Notices()
         self.status_source = StatusSource(name, self.cfg.machine, self.mode)
         self.run_end = RunEnd()
@@ -313,7 +317,49 @@ class SuiteNode(SuiteParameters):
             self.give_up(f"lockstep stalled: no {self._progress_what} for {self._progress.silent_for():.0f} s")
 
     def publish_status(self, state: int, message: str = "") -> None:
-        self.pub_status.publish(record_to_msg(self.status(state, message=message), fam.RunStatus))
+        rec = self.status(state, message=message)
+        if self.mode == "realtime":         # an event of this node, at its ROS time
+            rec = dataclasses.replace(rec, stamp_ns=self.ros_now_ns())
+        self.pub_status.publish(record_to_msg(rec, fam.RunStatus))
+
+    def ros_now_ns(self) -> int:
+        """[ns] The node clock's time: the wall clock, or /clock with use_sim_time."""
+        return int(self.get_clock().now().nanoseconds)
+
+    #: [ns] the ROS time of the run's tick 0, every stream's stamp origin: 0 in lockstep
+    #: (simulated time from 0); realtime: the plant's clock reading at tick 0, carried by the
+    #: header stamp of its RUNNING status (None until then)
+    stamp_origin_ns: int | None = None
+
+    def to_msg(self, rec: Any, msg_cls: type) -> Any:
+        """The message of a stream record, stamped on the run's timebase: ``stamp_origin_ns``
+        + the record's stamp (seq x period), so that in realtime every stamp is ROS time and
+        the samples of one tick carry one stamp across streams."""
+        return record_to_msg(rec, msg_cls, self.stamp_origin_ns or 0)
+
+    #: realtime: stream samples held until the run's tick 0 is known, at most this many
+    HOLD_MAX = 64
+
+    def stream_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any) -> Any:
+        """A subscription to one of the suite's streams. Realtime: a sample that arrives before
+        the plant's RUNNING (topics are not ordered against each other) is held, up to
+        HOLD_MAX, and handed to ``callback`` once the stamp origin is known."""
+        def on_message(msg: Any) -> None:
+            if self.stamp_origin_ns is None:
+                if len(self._held) < self.HOLD_MAX:
+                    self._held.append((callback, msg))
+                return
+            callback(msg)
+        return self.create_subscription(msg_type, topic, on_message, qos)
+
+    def set_stamp_origin(self, origin_ns: int) -> None:
+        """The run's tick 0 on ROS time is known: the samples held meanwhile are handled."""
+        if self.stamp_origin_ns is not None:
+            return
+        self.stamp_origin_ns = int(origin_ns)
+        held, self._held = self._held, []
+        for callback, msg in held:
+            callback(msg)
 
     def status(self, state: int, sim_time: float = 0.0, wall: float = 0.0, cycles: int = 0,
                message: str = "", origin: float = 0.0) -> StatusSample:
@@ -343,7 +389,7 @@ class SuiteNode(SuiteParameters):
         """The record of an incoming ``msg`` of ``topic`` if the edge takes it: ``check`` (the
         values, :class:`~feed_axis_sim.sim.inputs.InputCheck`) and :meth:`in_sequence` (``seq_check``,
         a stream of ``period`` [s]); else None, rejected (counted, warned)."""
-        rec = msg_to_record(msg, record_cls)
+        rec = msg_to_record(msg, record_cls, self.stamp_origin_ns or 0)
         reason = check(rec) or self.in_sequence(seq_check, rec.seq, period)
         if reason:
             self.reject(topic, reason)
@@ -358,6 +404,7 @@ class SuiteNode(SuiteParameters):
         if msg.node == "plant_integrator" and msg.state == StatusSample.RUNNING:
             if msg.origin_s > 0.0 and self.run_origin is None:
                 self.run_origin = msg.origin_s
+                self.set_stamp_origin(stamp_of(msg))      # realtime: tick 0 on ROS time
             self.mark_run_start()
         self.on_status(msg)
         if msg.node == "plant_integrator" and msg.state in (StatusSample.DONE, StatusSample.FAULT):

@@ -12,7 +12,6 @@ from rclpy.duration import Duration
 
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer, SetpointJoin
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
@@ -30,8 +29,8 @@ class TcpDeviationMonitor(SuiteNode):
         self.d_mon = self.rates.divider(self.rates.monitor_hz)
         qos = stream_qos(self.mode)
         self.pub = self.create_publisher(TcpDeviation, "tcp_deviation", qos)
-        subs = [self.create_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
-                self.create_subscription(PlantState, "state", self.on_state, qos)]
+        subs = [self.stream_subscription(self.setpoint_msg, "setpoint", self.on_setpoint, qos),
+                self.stream_subscription(PlantState, "state", self.on_state, qos)]
         self.join = SetpointJoin(self.d_sp, self.mode == "lockstep", self.deviation, handle_in_realtime=True,
                                  setpoint_period_ns=period_ns(self.rates.setpoint_hz), clock=self.loop_time_ns)
         self.check = InputCheck(self.machine)
@@ -67,7 +66,7 @@ class TcpDeviationMonitor(SuiteNode):
             self.loop.tick()
         dev = self.stage.update(sp, st, st.seq // self.d_mon)
         self.fe_peak.feed(sp, st)
-        self.publish_stream(self.pub, "tcp_deviation", record_to_msg(dev, TcpDeviation))
+        self.publish_stream(self.pub, "tcp_deviation", self.to_msg(dev, TcpDeviation))
         self.last = dev
         if dev.breach:
             self.breaches += 1

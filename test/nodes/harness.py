@@ -72,13 +72,32 @@ class Probe:
         return self.node.create_subscription(msg_type, topic, callback, qos)
 
     def hear_clock(self) -> None:
-        """Listen to /clock (best effort, as the realtime streams are)."""
+        """Hear the run's simulated time [s since tick 0] in :attr:`clock`: lockstep's /clock,
+        or in realtime (no /clock there) the stamps of joint_states from the plant's tick 0,
+        which its RUNNING status carries (best effort, as the realtime streams are)."""
+        from feed_axis_msgs.msg import RunStatus
         from rclpy.qos import qos_profile_sensor_data
         from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+
+        from feed_axis_sim.nodes.qos import status_qos
         if self._clock_sub is not None:
             return
-        self._clock_sub = self.subscribe(Clock, "/clock", lambda m: self.clock.append(m.clock.sec + 1e-9 * m.clock.nanosec),
-                       qos_profile_sensor_data)
+        origin: list[int] = []
+
+        def on_status(m: Any) -> None:
+            if m.node == "plant_integrator" and m.state == RunStatus.RUNNING and not origin:
+                origin.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+
+        def on_joints(m: Any) -> None:
+            if origin and m.header.frame_id:
+                self.clock.append(1e-9 * (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec - origin[0]))
+
+        self._clock_sub = [
+            self.subscribe(Clock, "/clock", lambda m: self.clock.append(m.clock.sec + 1e-9 * m.clock.nanosec),
+                           qos_profile_sensor_data),
+            self.subscribe(RunStatus, "run_status", on_status, status_qos()),
+            self.subscribe(JointState, "joint_states", on_joints, 10)]
 
     def spin_once(self, timeout: float = 0.05) -> None:
         import rclpy
@@ -101,7 +120,7 @@ class Probe:
             self.spin_once(period)
 
     def wait_running(self, proc: subprocess.Popen[str] | None = None, timeout: float = START_TIMEOUT_S) -> None:
-        """Until the plant publishes /clock (the run steps); fails the test if it never does."""
+        """Until the run steps (/clock, or joint_states after RUNNING); fails the test if it never does."""
         self.hear_clock()
         if not self.spin_until(lambda: bool(self.clock), timeout, proc):
             err = ""

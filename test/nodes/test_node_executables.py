@@ -46,15 +46,25 @@ def _start(node: str, *extra: str) -> subprocess.Popen:
 
 
 def _inputs(node):
-    """Publishers of a setpoint and a state stream, for the nodes that need them."""
-    from feed_axis_msgs.msg import AxisSetpoint, PlantState
+    """Publishers of a setpoint and a state stream, for the nodes that need them, as the
+    suite's own: the plant's RUNNING first (realtime: the run's tick 0 on the probe's ROS
+    time, in its header stamp), then samples stamped t0 + seq x period."""
+    from feed_axis_msgs.msg import AxisSetpoint, PlantState, RunStatus
+    from std_msgs.msg import Header
+
+    from feed_axis_sim.nodes.qos import status_qos
     sp_pub = node.create_publisher(AxisSetpoint, "setpoint", 10)
     st_pub = node.create_publisher(PlantState, "state", 10)
+    status = node.create_publisher(RunStatus, "run_status", status_qos())
+    t0 = node.get_clock().now().to_msg()
+    status.publish(RunStatus(header=Header(stamp=t0), node="plant_integrator", state=RunStatus.RUNNING,
+                             mode="realtime", origin_s=time.perf_counter()))
 
     def feed():
-        sp = AxisSetpoint(axis_names=["x"], position=[0.4], velocity=[0.0], acceleration=[0.0])
-        st = PlantState(machine="servo_axis", x=[0.0] * 13, axis_position=[0.4], axis_velocity=[0.0],
-                        motor_speed=[0.0], motor_current=[0.0], motor_torque=[0.0],
+        sp = AxisSetpoint(header=Header(stamp=t0), axis_names=["x"], position=[0.4], velocity=[0.0],
+                          acceleration=[0.0])
+        st = PlantState(header=Header(stamp=t0), machine="servo_axis", x=[0.0] * 13, axis_position=[0.4],
+                        axis_velocity=[0.0], motor_speed=[0.0], motor_current=[0.0], motor_torque=[0.0],
                         load_position=[0.4], electrical_power=[0.0], energy_motoring=[0.0])
         sp_pub.publish(sp)
         st_pub.publish(st)
