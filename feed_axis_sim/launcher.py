@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import signal
 import subprocess
@@ -149,7 +150,7 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
     run_name = run_name or time.strftime(f"{cfg.machine}_%Y%m%d_%H%M%S")
     base = [
         "--ros-args", *(a for f in param_files for a in ("--params-file", str(f))),
-        "-p", f"clock_mode:={cfg.clock_mode}", "-p", f"duration:={machine.duration!r}",
+        "-p", f"clock_mode:={cfg.clock_mode}", "-p", f"duration:={machine.duration if math.isfinite(machine.duration) else cfg.duration!r}",
         "-p", f"status_file:={status_file}", "-p", f"record:={'true' if record_dir else 'false'}",
         "-p", f"startup_timeout:={LAUNCH_STARTUP_TIMEOUT_S!r}",
     ]

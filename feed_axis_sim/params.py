@@ -435,6 +435,10 @@ class RosParams:
                                       "generator processes, as ros2_control's thread_priority (0: normal)")
 
 
+#: ``duration`` of a run with no end (any negative value): realtime, until the cell stops it
+#: (Ctrl-C, SIGTERM); a lockstep or batch run must end
+NO_END = -1.0
+
 MACHINES = ("servo_axis", "stepper_stage", "gantry")
 CLOCK_MODES = ("lockstep", "realtime")
 
@@ -446,13 +450,19 @@ class RunConfig:
     machine: str = spec(choices=MACHINES, doc="which machine this file describes")
     clock_mode: str = spec(choices=CLOCK_MODES, doc="lockstep: simulated time, deterministic; "
                                                     "realtime: wall-clock loops")
-    duration: float = spec(unit="s", min=0.0, doc="simulated time of the run (0: the machine's own cycle)")
+    duration: float = spec(unit="s", doc="simulated time of the run (0: the machine's own cycle; "
+                                         f"{NO_END:g}, any negative value: no end, realtime only, until stopped)")
     rates: RatesParams
     recording: RecordingParams
     ros: RosParams
     setpoints_from: str = spec(doc="a bag whose setpoint stream replaces the generator's ('' = none)")
     sections: dict[str, Any]      # the whole nested mapping, as loaded (recorded into bags)
     source: str = ""
+
+    @property
+    def endless(self) -> bool:
+        """A run with no end (``duration`` < 0, :data:`NO_END`): realtime until it is stopped."""
+        return self.duration < 0
 
     def with_overrides(self, **kw: Any) -> "RunConfig":
         """A copy with run settings replaced (clock_mode, duration), re-validated."""
@@ -477,7 +487,13 @@ def parse_run_config(mapping: Mapping[str, Any], source: str = "") -> RunConfig:
     mode = mapping.get("clock_mode", "lockstep")
     if mode not in CLOCK_MODES:
         raise ParameterError("clock_mode", f"must be lockstep or realtime, got {mode!r}")
-    duration = _check_number("duration", mapping.get("duration", 0.0), _RUN_FIELDS["duration"], False)
+    raw = mapping.get("duration", 0.0)
+    if isinstance(raw, float) and math.isinf(raw):
+        raise ParameterError("duration", f"must be finite, got {raw!r} (a run with no end: duration {NO_END:g})")
+    duration = _check_number("duration", raw, _RUN_FIELDS["duration"], False)
+    if duration < 0 and mode != "realtime":
+        raise ParameterError("duration", f"{duration:g} (no end) needs clock_mode realtime: a lockstep run must "
+                             "end (it runs as fast as the machine allows); give a duration >= 0")
     rates = build(RatesParams, mapping.get("rates", {}) or {}, "rates.")
     recording = build(RecordingParams, mapping.get("recording", {}) or {}, "recording.")
     ros = build(RosParams, mapping.get("ros", {}) or {}, "ros.")

@@ -127,7 +127,7 @@ def test_the_schema_walk_gives_type_spec_and_runtime_flag():
     assert s["setpoint.waypoints"].type == tuple[float, ...] and s["ros.joint_names"].type == tuple[str, ...]
     assert s["setpoint.profile"].spec.choices == ("trapezoid", "jerk_limited", "cubic")
     assert s["machine"].spec.choices == ("servo_axis", "stepper_stage", "gantry")
-    assert s["duration"].spec.unit == "s" and s["duration"].spec.min == 0.0
+    assert s["duration"].spec.unit == "s" and s["duration"].spec.min is None     # < 0: no end
     assert "sections" not in s and "source" not in s          # RunConfig's own fields, not parameters
     assert set(machine_schema("no_such_machine")) == set(run_schema({}))
     assert runtime_parameters(CascadeGains, "controller.") == {
@@ -178,3 +178,21 @@ def test_the_nc_closing_the_servo_loop_over_the_fieldbus_needs_its_gains_retuned
                                 {"rates": {"drive_velocity_loop_hz": 0}}), "nc")
     assert loop_spectral_radius(build_machine(nc), 1) > 1.0
     assert "unstable" in delay_margin_warning(nc, "")
+
+
+def test_a_negative_duration_is_a_realtime_run_with_no_end_and_a_lockstep_one_is_refused(servo_config_path):
+    import math
+
+    from feed_axis_sim.params import NO_END, ParameterError, load_run_config
+    from feed_axis_sim.sim.machines import build_machine
+    from feed_axis_sim.sim.schedule import tick_count
+    cfg = load_run_config(servo_config_path)
+    rt = cfg.with_overrides(clock_mode="realtime", duration=NO_END)
+    assert rt.endless and rt.duration == -1.0 and math.isinf(build_machine(rt).duration)
+    assert not cfg.with_overrides(clock_mode="realtime", duration=0.0).endless
+    with pytest.raises(ParameterError, match="needs clock_mode realtime: a lockstep run must end"):
+        cfg.with_overrides(clock_mode="lockstep", duration=-1.0)
+    with pytest.raises(ParameterError, match=r"must be finite, got inf \(a run with no end: duration -1\)"):
+        cfg.with_overrides(clock_mode="realtime", duration=math.inf)
+    with pytest.raises(ParameterError, match="a batch run must end"):
+        tick_count(build_machine(rt).duration, 1000)

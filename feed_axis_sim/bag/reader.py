@@ -82,9 +82,9 @@ def bag_custom_data(path: str | Path) -> dict[str, str]:
 
 def stamp_origin_ns(path: str | Path) -> int:
     """[ns] The run's tick 0 on the timebase of its stamps: the header stamp of the plant's
-    first RUNNING status. A realtime run is stamped on ROS time (t0 + seq x period); a
-    lockstep run, and a realtime one recorded before stamps were ROS time, from 0 (its
-    RUNNING is stamped 0). 0 when none is found among the first ORIGIN_SCAN messages (a run
+    first RUNNING status of a realtime run, which is stamped on ROS time (t0 + seq x period);
+    0 for a lockstep run (simulated time from 0), and for a realtime one recorded before
+    stamps were ROS time (its RUNNING is stamped 0). 0 when none is found among the first ORIGIN_SCAN messages (a run
     that never started, a foreign bag).
 
     The readers of the analysis (:func:`iter_payloads`, :func:`iter_bag`,
@@ -101,7 +101,7 @@ def stamp_origin_ns(path: str | Path) -> int:
             little_endian(data, topic)
             msg = types.get(msgtype).deserialize_cdr(data, msgtype)
             if getattr(msg, "node", "") == "plant_integrator" and int(getattr(msg, "state", -1)) == 1:
-                return stamp_of(msg)
+                return stamp_of(msg) if getattr(msg, "mode", "") == "realtime" else 0
     except (BagError, KeyError, ValueError, TypeError, AttributeError):
         pass            # unreadable or foreign: read on the stamps as recorded
     return 0

@@ -298,11 +298,22 @@ class PlantIntegrator(SuiteNode):
     def on_run_end(self) -> None:
         pass        # the plant ends the run itself
 
+    def on_stop_request(self) -> bool:
+        """Realtime, once running (a run with no end ends this way): the run ends here as at
+        its last tick, DONE with the loop statistics, so every node finishes in order and the
+        recorder closes a bag that holds what was published. Lockstep stops at once."""
+        if self.mode != "realtime" or not self.started or self.finished:
+            return False
+        if getattr(self, "loop_timer", None) is not None:
+            self.loop_timer.cancel()
+        self.done(0)
+        return True
+
     def write_status_file(self, done: bool) -> None:
         wall = time.perf_counter() - self.wall_start
         data: dict[str, Any] = {"sim_time_s": self.sim_time(), "wall_time_s": wall, "ticks": self.k,
                 "started_at": self.started_at,
-                "total_ticks": self.n_ticks, "done": done, "exit_code": self.exit_code}
+                "total_ticks": None if self.endless else self.n_ticks, "done": done, "exit_code": self.exit_code}
         if self.mode == "realtime":
             data["loop"] = self.loop_report()
         tmp = self.status_file + ".tmp"

@@ -70,8 +70,8 @@ class Recorder(SuiteNode):
         d = {"setpoint": self.rates.divider(self.rates.setpoint_hz),
              "tcp_deviation": self.rates.divider(self.rates.monitor_hz)}
         # duration x rate per stream; run_status is not a stream
-        self.expected = {topics[t]: -(-self.n_ticks // d.get(t, 1))
-                         for t in topics if t != "run_status"}
+        self.expected = {} if self.endless else {topics[t]: -(-self.n_ticks // d.get(t, 1))
+                                                 for t in topics if t != "run_status"}
         self._last_total, self._last_progress = -1, 0.0
         self.subs = []
         for t, name in topics.items():
@@ -123,6 +123,11 @@ class Recorder(SuiteNode):
 
     def on_run_end(self) -> None:
         pass        # check_end decides, from the message counts
+
+    def on_stop_request(self) -> bool:
+        """Realtime, once the run has started: record on until the plant's DONE (it ends the
+        run on the same signal) and close then, bounded by run_nodes' STOP_GRACE_S."""
+        return self.mode == "realtime" and self._cpu0 is not None and not self.finished
 
     def node_report(self) -> dict[str, Any]:
         out = super().node_report()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import faulthandler
 import sys
+import time
 from typing import Any, Callable, Iterable
 
 import rclpy
@@ -15,11 +16,15 @@ from feed_axis_sim import exit_codes
 from feed_axis_sim.nodes import stop
 from feed_axis_sim.params import ParameterError
 
-__all__ = ["NODE_TEARDOWN_S", "run_node", "run_nodes"]
+__all__ = ["NODE_TEARDOWN_S", "STOP_GRACE_S", "run_node", "run_nodes"]
 
 
 #: how long the DDS teardown of a finished node may take before its process leaves [s]
 NODE_TEARDOWN_S = 10.0
+
+#: [s] after the first SIGINT / SIGTERM of a realtime run, how long its nodes may take to end
+#: it in order (the plant's DONE, the recorder's last messages, ~0.5 s) before they stop at once
+STOP_GRACE_S = 2.0
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -34,7 +39,9 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
 
     SIGINT and SIGTERM end the spin loop between callbacks (rclpy's own handler would
     invalidate the context under a running callback), then the nodes close their outputs
-    (the recorder its bag) and are destroyed: an interrupted node ends with 0. ``report``
+    (the recorder its bag) and are destroyed: an interrupted node ends with 0. A realtime
+    run that has started ends in order on the first signal (``on_stop_request``: the plant
+    says DONE, the recorder records until then), for at most STOP_GRACE_S. ``report``
     gets the exit code before the DDS teardown.
     """
     stop.install()
@@ -49,7 +56,17 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         executor = _executor()
         for n in nodes:
             executor.add_node(n)
-        while rclpy.ok() and not stop.REQUESTED:
+        stop_at: float | None = None
+        while rclpy.ok():
+            if stop.REQUESTED and stop_at is None:
+                # the first signal: a realtime run ends in order (the plant's DONE, the
+                # recorder's last messages); a second one, or STOP_GRACE_S, stops at once
+                ending = [n.on_stop_request() for n in suite if not n.finished]
+                if not any(ending):
+                    break
+                stop_at = time.monotonic() + STOP_GRACE_S
+            if stop_at is not None and (len(stop.REQUESTED) > 1 or time.monotonic() > stop_at):
+                break
             pending = [n for n in suite if not n.finished]
             if not pending or any(n.finished and n.exit_code for n in suite):
                 break           # composed: one node's failure ends the process, as a process's would

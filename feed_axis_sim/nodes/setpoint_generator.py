@@ -102,6 +102,8 @@ class SetpointGenerator(SuiteNode):
         """Realtime: the samples due at this wall time; a late timer publishes the newest
         CATCH_UP of those it missed and skips older ones (the seq gap shows it) rather than
         shifting the profile in time (:class:`~feed_axis_sim.sim.runtime.pacing.SamplesDue`)."""
+        if self.run_end.announced:      # the plant's DONE: the run is over (a run with no end, stopped)
+            return
         self.loop.tick()
         for j in self.samples.due():
             sample = self.stage.sample(j) if self.cell is None else self.cell.sample(j)

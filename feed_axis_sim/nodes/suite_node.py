@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import gc
 import json
+import math
 import os
 import time
 from typing import Any, Callable
@@ -37,7 +38,11 @@ from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
 from feed_axis_sim.sim.timebase import seconds, stamp_of
 
-__all__ = ["FLUSH_S", "SuiteNode"]
+__all__ = ["FLUSH_S", "NO_END_TICKS", "SuiteNode"]
+
+#: the tick count of a run with no end (``duration`` < 0): beyond any run (about 70 million
+#: years at 1 kHz), an int, so that every count stays an integer
+NO_END_TICKS = 2 ** 61
 
 #: how long a finishing node waits for its reliable readers to acknowledge what it published
 #: [s]: at once when they have; a recorder on a loaded machine lags seconds, and what is not
@@ -57,7 +62,9 @@ class SuiteNode(SuiteParameters):
         self.machine: Machine = build_machine(self.cfg)
         self.mode = self.cfg.clock_mode
         self.rates = self.cfg.rates
-        self.n_ticks = int(round(self.machine.duration * self.rates.control_hz))
+        # a run with no end (duration < 0, realtime): ticks without a bound, until it is stopped
+        self.endless = not math.isfinite(self.machine.duration)
+        self.n_ticks = NO_END_TICKS if self.endless else int(round(self.machine.duration * self.rates.control_hz))
         # realtime on an external /clock (a cell simulator, a bag played with --clock): the
         # loops pace on ROS time; the node's timers follow it by themselves
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -456,6 +463,12 @@ class SuiteNode(SuiteParameters):
             out["loop"] = loop.stats()
         out["scheduling"] = scheduling()
         return out
+
+    def on_stop_request(self) -> bool:
+        """SIGINT or SIGTERM (the first): True when this node ends the run in order now and
+        :func:`~feed_axis_sim.nodes.run.run_nodes` should let it finish (bounded); False: it
+        stops at once (the default)."""
+        return False
 
     def close_outputs(self) -> None:
         """Close what the node wrote (the recorder: its bag); :func:`run_node` calls it before

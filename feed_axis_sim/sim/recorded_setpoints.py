@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Callable, TypeVar
 
 import numpy as np
@@ -112,9 +113,12 @@ def own_or_recorded(machine: Any, own: Callable[[], Stage]) -> Stage | RecordedS
 
 
 def run_duration(machine: Any, own: float) -> float:
-    """[s] The run's length: ``cfg.duration`` when set (> 0), else that of the bag the run
-    replays, else ``own`` (the machine's own setpoints' length)."""
+    """[s] The run's length: ``cfg.duration`` when set (> 0; math.inf for a run with no end,
+    ``duration`` < 0), else that of the bag the run replays, else ``own`` (the machine's own
+    setpoints' length)."""
     cfg = machine.cfg
+    if cfg.duration < 0:
+        return math.inf
     if cfg.duration > 0:
         return float(cfg.duration)
     if cfg.setpoints_from:

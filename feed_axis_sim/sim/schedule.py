@@ -15,12 +15,14 @@ N = round(duration * control_hz) ticks: every stream holds duration x its rate s
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
+from feed_axis_sim.params import ParameterError
 from feed_axis_sim.sim.machines import Machine
 from feed_axis_sim.sim.records import StateSample
 from feed_axis_sim.sim.runtime.slot import CommandSlots
@@ -32,7 +34,11 @@ Sink = Callable[[str, Any], None]
 
 
 def tick_count(duration: float, rate_hz: int) -> int:
-    """Ticks of a run of ``duration`` [s] at ``rate_hz`` [Hz]: round(duration * rate_hz)."""
+    """Ticks of a run of ``duration`` [s] at ``rate_hz`` [Hz]: round(duration * rate_hz). A
+    run with no end (inf) is refused: only a realtime run of nodes has no end."""
+    if not math.isfinite(duration):
+        raise ParameterError("duration", "a run with no end is a realtime run of the nodes "
+                             "(feed-axis-sim launch --mode realtime); a batch run must end")
     return int(round(duration * rate_hz))
 
 
