@@ -578,6 +578,9 @@ class _Analyzer:
             return self._dur
         dur = self.info.param("duration")
         self._dur: float | None = float(dur) if dur else None
+        if self._dur is not None and self._dur < 0:     # a run with no end (realtime, stopped): none expected
+            self._dur = None
+            return None
         if self._dur is None and self.info.parameters:
             try:
                 from feed_axis_sim.params import parse_run_config
