@@ -126,7 +126,7 @@ class _Cell:
 
     def __init__(self) -> None:
         import rclpy
-        from feed_axis_msgs.action import MoveAxes
+        from feed_axis_sim.action import MoveAxes
         from rclpy.action import ActionClient
         from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import JointState

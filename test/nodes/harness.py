@@ -75,7 +75,7 @@ class Probe:
         """Hear the run's simulated time [s since tick 0] in :attr:`clock`: lockstep's /clock,
         or in realtime (no /clock there) the stamps of joint_states from the plant's tick 0,
         which its RUNNING status carries (best effort, as the realtime streams are)."""
-        from feed_axis_msgs.msg import RunStatus
+        from feed_axis_sim.msg import RunStatus
         from rclpy.qos import qos_profile_sensor_data
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState

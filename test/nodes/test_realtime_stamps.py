@@ -20,7 +20,7 @@ def _ns(stamp) -> int:
 
 
 def test_realtime_stamps_are_the_node_clock_equal_across_streams_and_no_clock_is_published(servo_config_path):
-    import feed_axis_msgs.msg as fam
+    import feed_axis_sim.msg as fam
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 

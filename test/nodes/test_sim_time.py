@@ -17,7 +17,7 @@ def test_an_external_clock_at_half_speed_drives_a_realtime_run(servo_config_path
     machine's monotonic clock) and the run ends only once that clock has passed tick 0 plus
     the run's duration, however fast the wall clock went meanwhile. The streams are stamped
     on that clock: t0 + seq x period, t0 the RUNNING's stamp, a reading of the external clock."""
-    from feed_axis_msgs.msg import PlantState, RunStatus
+    from feed_axis_sim.msg import PlantState, RunStatus
     from rclpy.qos import qos_profile_sensor_data
     from rosgraph_msgs.msg import Clock
 
