@@ -234,7 +234,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
                  namespace=args.namespace or "", use_sim_time=args.use_sim_time,
                  overrides=_overrides(args), container=_composed(args, cfg),
                  progress=lambda st: prog(st.get("sim_time_s", 0.0),
-                                          st.get("total_ticks", 0) * cfg.rates.control_period,
+                                          # a run with no end has none (inf: "/ inf s")
+                                          (st.get("total_ticks") or math.inf) * cfg.rates.control_period,
                                           st.get("wall_time_s", 0.0)),
                  timeout=args.timeout)
     prog.close()

@@ -53,6 +53,7 @@ class Probe:
         self.name = name
         self.node: Any = None
         self.clock: list[float] = []        # [s] /clock as heard, once :meth:`hear_clock` subscribed
+        self.origin_ns: int | None = None   # [ns] the stamp of the plant's RUNNING (realtime: t0 on ROS time)
         self._clock_sub: Any = None
 
     def __enter__(self) -> Probe:
@@ -88,6 +89,7 @@ class Probe:
         def on_status(m: Any) -> None:
             if m.node == "plant_integrator" and m.state == RunStatus.RUNNING and not origin:
                 origin.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+                self.origin_ns = origin[0]
 
         def on_joints(m: Any) -> None:
             if origin and m.header.frame_id:

@@ -24,7 +24,7 @@ FUZZ_FRAME = "fuzz"
 WILD = [math.nan, math.inf, -math.inf, 1e308, -1e308, 0.4, 1e-320]
 
 
-def _garbage(rng: random.Random, k: int, period_ns: int):
+def _garbage(rng: random.Random, k: int, period_ns: int, origin_ns: int):
     """(topic, message) number k: a cycle over the kinds of malformed message."""
     import feed_axis_sim.msg as fam
     v = lambda: rng.choice(WILD)                        # noqa: E731
@@ -58,8 +58,9 @@ def _garbage(rng: random.Random, k: int, period_ns: int):
     else:
         m = fam.DriveCommand()
     m.header.frame_id = FUZZ_FRAME
-    # mostly the stamp of its seq at the run's rate (as the suite stamps), so that the other checks see it
-    ns = seq * period_ns
+    # mostly the stamp of its seq at the run's rate from its tick 0 (as the suite stamps, on ROS
+    # time), so that the other checks see it
+    ns = origin_ns + seq * period_ns
     stamp = divmod(ns, 1_000_000_000) if ns < 2**31 * 10**9 and k % 5 else rng.choice([(0, 7), (2**31 - 1, 5)])
     m.header.stamp.sec, m.header.stamp.nanosec = stamp
     m.seq = seq
@@ -106,10 +107,11 @@ def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_
                         rejected[st.name.rsplit("/", 1)[-1]] = vals
             probe.subscribe(DiagnosticArray, "/diagnostics", on_diag, 50)
             probe.wait_running(proc)
+            assert probe.origin_ns is not None
             rng, k = random.Random(8), 0
             t_end = time.monotonic() + 3.0
             while time.monotonic() < t_end:           # ~200 garbage messages a second
-                topic, msg = _garbage(rng, k, period_ns)
+                topic, msg = _garbage(rng, k, period_ns, probe.origin_ns)
                 pubs[topic].publish(msg)
                 sent[topic] += 1
                 k += 1
