@@ -14,11 +14,12 @@ which ends the run in order. Checked at the end:
   below ``--max-growth`` MB.
 
     .venv/bin/python bench/soak.py [--minutes 10] [--interval 10] [--move-every 3] [--processes]
-                                   [--recorder-arg NAME:=VALUE ...]
+                                   [--split S] [--recorder-arg NAME:=VALUE ...]
     .venv/bin/python bench/run_all.py --only soak [--smoke]
 
-``--recorder-arg`` passes ROS parameters to the recorder (e.g. the bag split of a recorder
-that has one). Prints, in the bench format ``name: value unit (baseline: value, ratio: r)``
+``--split S`` splits the bag every S s of recorded time (``recording.max_bag_duration``, as
+``ros2 bag record --max-bag-duration``); every file is then checked (closed, readable) and
+their messages summed. ``--recorder-arg`` passes further ROS parameters to the recorder. Prints, in the bench format ``name: value unit (baseline: value, ratio: r)``
 with the first sample after the warm-up as the baseline, each node's RSS, the goals, the
 message counts and a verdict; exit 0 when every check holds. The short version runs in the
 test suite (``test/nodes/test_soak.py``, 25 s). The config is servo_axis.yaml with its
@@ -158,7 +159,8 @@ STATUS = {1: "accepted", 2: "executing", 3: "canceling", 4: "succeeded", 5: "can
 
 
 def run_soak(seconds: float, workdir: Path, *, interval: float = 10.0, move_every: float = 3.0,
-             processes: bool = False, recorder_args: tuple[str, ...] = (), start_timeout: float = 300.0) -> Soak:
+             processes: bool = False, recorder_args: tuple[str, ...] = (), start_timeout: float = 300.0,
+             split_s: float = 0.0) -> Soak:
     """Start the suite with no end, move it for ``seconds``, stop it with SIGINT; what it did."""
     import psutil
 
@@ -167,6 +169,8 @@ def run_soak(seconds: float, workdir: Path, *, interval: float = 10.0, move_ever
     files = ["--params-file", str(cfg), "--params-file", str(cfg.parent / "realtime/servo_axis.yaml")]
     common = ["-p", "clock_mode:=realtime", "-p", "duration:=-1", "-p", "record:=true",
               "-p", f"status_file:={workdir / 'status'}", "-p", f"startup_timeout:={start_timeout!r}"]
+    if split_s:
+        common += ["-p", f"recording.max_bag_duration:={float(split_s)!r}"]
     rec = ["-p", f"record_dir:={workdir / 'bags'}", "-p", "run_name:=soak"] + [
         a for r in recorder_args for a in ("-p", r)]
     env = ros_environment()
@@ -295,6 +299,7 @@ def main() -> int:
     ap.add_argument("--processes", action="store_true", help="a process per node (default: composed)")
     ap.add_argument("--recorder-arg", action="append", default=[], metavar="NAME:=VALUE",
                     help="a ROS parameter of the recorder (e.g. a bag split), repeatable")
+    ap.add_argument("--split", type=float, default=0.0, help="split the bag every SPLIT s of recorded time (0: none)")
     ap.add_argument("--max-slope", type=float, default=10.0, help="RSS slope threshold [MB/h]")
     ap.add_argument("--max-growth", type=float, default=20.0, help="RSS growth threshold after warm-up [MB]")
     ap.add_argument("--smoke", action="store_true", help="1 minute, samples every 5 s (checks the script)")
@@ -303,7 +308,7 @@ def main() -> int:
         a.minutes, a.interval = 1.0, 5.0
     with tempfile.TemporaryDirectory(prefix="soak_") as d:
         s = run_soak(a.minutes * 60.0, Path(d), interval=a.interval, move_every=a.move_every,
-                     processes=a.processes, recorder_args=tuple(a.recorder_arg))
+                     processes=a.processes, recorder_args=tuple(a.recorder_arg), split_s=a.split)
         failed = verdict(s, a.max_slope, a.max_growth)
         if failed:
             print(s.log_tail, flush=True)

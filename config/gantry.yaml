@@ -4,10 +4,10 @@
 # (masses, inertias, L, b2, c1, c2, h3, h4), eqs. (1)-(10). Guides: HIWIN HG series catalogue
 # (C, C0, preload classes). Values marked "identified" are the joint set identified against Table 2
 # ("Test" column, modes assigned by nearest frequency) together with the coupling magnitudes of
-# Section 5: it carries the coupling study and the drives, but matched by shape it misses Table 2's
-# orders 1-3 (docs/gantry.md, "Modes by shape"). `feed-axis-sim identify gantry config/gantry.yaml`
-# runs the shape-consistent identification; its values reach the beam yaw and order 1 but lose the
-# coupling magnitudes and are not adopted (docs/gantry.md, "Identification by shape").
+# Section 5: the coupling end of the Pareto front between Table 2 by tracked branch (MAC) and the coupling
+# study; by tracked branch it misses Table 2's orders 1-3 (docs/gantry.md, "One parameter set").
+# `feed-axis-sim identify gantry config/gantry.yaml --restarts 2 --seed 1 --workers 1` reruns the search of
+# the front's knee; its values are listed there and not adopted here (integrator and damping tests, drives).
 # Drives: catalogue motors and screws, tuned gains (drives: below).
 /**:
   ros__parameters:
@@ -34,6 +34,11 @@
       joint_names: ['x', 'y', 'z']   # one joint per axis (quoted: ROS reads a bare y as a boolean)
       frame_id: machine
       realtime_priority: 0      # realtime: SCHED_FIFO priority of plant, controller, generator (0: normal; 50 holds 1 kHz far better but takes the cores from the rest: docs/performance.md)
+      tcp_magnification: 1000.0 # [-] the tcp_actual frame shows the TCP deviation 1000x (docs/ros_cell.md)
+      # the robot description's joint limits (urdf/gantry.urdf.xacro; the paper gives no travels):
+      travel_min: [-0.8, -0.9, 0.0]   # [m] x, y, z: X on its 1.6 m screw (Fig. 9 at x = 800 mm), Y on its 2.2 m screws (Fig. 8c at y = +-900 mm), Z 0-550 mm (Table 2)
+      travel_max: [0.8, 0.9, 0.55]    # [m]
+      v_max: [1.667, 1.667, 0.833]    # [m/s] the B23MACH's 5000 rpm on the 20 / 20 / 10 mm leads
     recording:
       topics: [setpoint, command, state, tcp_deviation, run_status]
       compression: none

@@ -419,9 +419,31 @@ class RatesParams:
 
 @dataclass(frozen=True, kw_only=True)
 class RecordingParams:
+    """What the recorder writes, named after ``ros2 bag record``'s options."""
+
     topics: tuple[str, ...] = spec(("setpoint", "command", "state", "tcp_deviation", "run_status"),
-                                   doc="relative topic names the recorder writes into the bag")
+                                   doc="topics the recorder writes into the bag: relative names in the machine's "
+                                       "namespace, absolute ones as given (ros2 bag record --topics)")
+    regex: str = spec("", doc="also every topic whose name contains a match of this regular expression "
+                              "('' = none; ros2 bag record --regex)")
+    exclude_regex: str = spec("", doc="no topic whose name contains a match of this regular expression "
+                                      "('' = none; ros2 bag record --exclude-regex)")
+    polling_interval: float = spec(0.1, unit="s", positive=True, max=60.0,
+                                   doc="how often the recorder looks for new topics to record on the graph "
+                                       "(ros2 bag record --polling-interval)")
+    max_bag_size: int = spec(0, unit="B", min=0, doc="split the bag once a file holds this many bytes (0: never; "
+                                                      "ros2 bag record --max-bag-size)")
+    max_bag_duration: float = spec(0.0, unit="s", min=0.0,
+                                   doc="split the bag once a file spans this much recorded time (0: never; "
+                                       "ros2 bag record --max-bag-duration)")
     compression: str = spec("none", choices=("none", "zstd"), doc="MCAP chunk compression")
+
+    def __post_init__(self) -> None:
+        for name in ("regex", "exclude_regex"):
+            try:
+                re.compile(getattr(self, name))
+            except re.error as err:
+                raise ParameterError(f"recording.{name}", f"not a regular expression: {err}") from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -433,6 +455,16 @@ class RosParams:
     realtime_priority: int = spec(0, min=0, max=99,
                                   doc="realtime mode: SCHED_FIFO priority of the plant, controller and "
                                       "generator processes, as ros2_control's thread_priority (0: normal)")
+    # the robot description (feed_axis_sim/description, urdf/): what the file holds nowhere else
+    tcp_magnification: float = spec(1000.0, positive=True,
+                                    doc="tcp_actual frame = tcp_nominal + magnification x (actual - nominal TCP), "
+                                        "so that a deviation of micrometres shows in RViz and Foxglove")
+    travel_min: tuple[float, ...] = spec((), unit="m", doc="per joint: the description's lower travel limit "
+                                         "(a machine with a limits section takes limits.travel_min)")
+    travel_max: tuple[float, ...] = spec((), unit="m", doc="per joint: the description's upper travel limit "
+                                         "(a machine with a limits section takes limits.travel_max)")
+    v_max: tuple[float, ...] = spec((), unit="m/s", doc="per joint: the description's velocity limit "
+                                    "(a machine with a limits section takes limits.v_max)")
 
 
 #: ``duration`` of a run with no end (any negative value): realtime, until the cell stops it
