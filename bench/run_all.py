@@ -198,7 +198,7 @@ def bench_sweep(smoke: bool) -> None:
 
 def bench_soak(smoke: bool) -> None:
     """30 minutes of realtime (bench/soak.py; --smoke: 1 minute). Opt-in: --only soak."""
-    run_script("bench/soak.py", *(["--smoke"] if smoke else []), timeout=3600)
+    run_script("bench/soak.py", *(["--smoke"] if smoke else ["--minutes", "30", "--split", "60"]), timeout=3600)
 
 
 BENCHES = {"plants": bench_plants, "studies": bench_studies, "tick_work": bench_tick_work, "lockstep": bench_lockstep,

@@ -18,6 +18,7 @@ bag holds only its own topics.
 """
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence, Union
@@ -217,13 +218,17 @@ class SceneWriter:
         if head is None:
             return
         seq = head[1]
+        # the recorder stores what was on the wire, a foreign writer's samples too: frames come
+        # only from samples of this machine's layout with finite values
         if base == "state":
             if seq % self.frames.state_every == 0 or not self._static_done:
                 (pos,) = self._state_decoder(data)
-                self.state(stamp_ns, seq, pos)
+                if len(pos) == len(self.frames.joint_names) and all(math.isfinite(float(p)) for p in pos):
+                    self.state(stamp_ns, seq, pos)
         elif seq % self.frames.deviation_every == 0:
             nom, dev = self._deviation_decoder(data)
-            self.deviation(stamp_ns, seq, nom, dev)
+            if len(nom) == len(dev) == 3 and all(math.isfinite(float(v)) for v in (*nom, *dev)):
+                self.deviation(stamp_ns, seq, nom, dev)
 
 
 class _FieldDecoder:
