@@ -49,3 +49,20 @@ def test_the_executables_read_their_ros_parameters_from_the_command_line():
     argv = ["x", "--ros-args", "--params-file", "f.yaml", "-p", "record:=true", "--param", "wait_for:=a,b"]
     assert ros_parameter(argv, "record") == "true" and ros_parameter(argv, "wait_for") == "a,b"
     assert ros_parameter(argv, "run_name") is None
+
+
+def test_a_launch_on_one_host_selects_its_nodes_of_the_run_in_start_order():
+    """``feed-axis-sim launch --nodes``: the nodes run here, in the run's start order; a name
+    that is not one of the run's is refused with the run's nodes (docs/multi_host.md)."""
+    import pytest
+
+    from feed_axis_sim.launcher import select_nodes
+    from feed_axis_sim.params import ParameterError
+    assert select_nodes(None, record=True) == [*NODES, RECORDER]
+    assert select_nodes(["recorder", "setpoint_generator"], record=True) == ["setpoint_generator", RECORDER]
+    with pytest.raises(ParameterError, match="recorder is not a node of this run .the recorder runs where --record"):
+        select_nodes(["recorder"], record=False)
+    with pytest.raises(ParameterError, match="plant is not a node of this run; its nodes: setpoint_generator"):
+        select_nodes(["plant"], record=False)
+    with pytest.raises(ParameterError, match="no node given"):
+        select_nodes([], record=False)

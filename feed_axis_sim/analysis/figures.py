@@ -238,7 +238,7 @@ def stepper_strokes(out: Path) -> list[Path]:
 
 
 def _gantry_params() -> Any:
-    from feed_axis_sim.models.gantry_params import GantryConfig
+    from feed_axis_sim.sim.gantry_config import GantryConfig
     from feed_axis_sim.params import load_parameter_file
     return GantryConfig.from_mapping(load_parameter_file(ROOT / "config" / "gantry.yaml")).plant
 

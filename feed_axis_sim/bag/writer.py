@@ -30,7 +30,7 @@ from feed_axis_sim.bag.qos import Qos, parse_profiles, profiles_list, profiles_y
 from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw
 from feed_axis_sim.bag.record_fields import FieldKind, record_items
 from feed_axis_sim.bag.typestore import typestore
-from feed_axis_sim.sim.timebase import split_ns
+from feed_axis_sim.basics.timebase import split_ns
 
 __all__ = ["BagWriter", "run_info", "record_to_message", "repair", "check_record_dir", "CHUNK_SIZE",
            "ROSBAG2_VERSION", "ros_distro"]
@@ -86,7 +86,7 @@ def _plain(v: Any) -> Any:
 
 
 def record_to_message(ts: Any, msgtype: str, record: Any) -> Any:
-    """A rosbags message object of ``msgtype`` from a record of :mod:`feed_axis_sim.sim.records`.
+    """A rosbags message object of ``msgtype`` from a record of :mod:`feed_axis_sim.basics.records`.
 
     The fields follow :func:`~feed_axis_sim.bag.record_fields.field_plan`; rosbags takes
     float64 arrays as numpy arrays and string arrays as lists.
@@ -116,7 +116,7 @@ class BagWriter:
     generates where no ``.msg`` is installed); each channel's encoding is ``cdr`` and its
     metadata, as rosbag2_storage_mcap writes it, ``offered_qos_profiles`` (the publishers'
     profiles, rosbag2's YAML) and ``topic_type_hash`` (RIHS01). ``write_record`` serialises
-    a record of :mod:`feed_axis_sim.sim.records`; ``write_cdr`` stores CDR bytes as received
+    a record of :mod:`feed_axis_sim.basics.records`; ``write_cdr`` stores CDR bytes as received
     (the recorder node need not deserialise).
 
     With ``max_bag_size`` or ``max_bag_duration`` the bag is split as ``ros2 bag record

@@ -11,9 +11,9 @@ from feed_axis_sim.models.stepper_stage import StepperStage, StepperStageParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
-from feed_axis_sim.sim.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
+from feed_axis_sim.basics.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
-from feed_axis_sim.sim.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds
 
 __all__ = ["PulseSetpointParams", "StepperDriverStage", "StepperMonitorStage", "StepperSetpointStage",
            "StepperStageMachine"]
@@ -141,6 +141,10 @@ class StepperStageMachine:
         # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
         return PlantStage(cast(Plant, self.plant_model), self.cfg.rates.plant_substeps,
                           self.cfg.rates.plant_step, self.name)
+
+    def compiled_batch(self, N: int, progress: Any = None) -> None:
+        """No compiled closed loop yet: the batch runs the stages tick by tick."""
+        return None
 
     def monitor_stage(self) -> StepperMonitorStage:
         """A new monitor stage with fresh statistics."""

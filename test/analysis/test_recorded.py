@@ -14,13 +14,14 @@ import pytest
 from feed_axis_sim.analysis.analyzer import analyze, analyze_records, analyze_run
 from feed_axis_sim.analysis.compare import compare
 from feed_axis_sim.analysis.frf import WelchH1, h1_estimate
-from feed_axis_sim.analysis.metrics import columns, record_metrics, run_metrics
+from feed_axis_sim.analysis.metrics import record_metrics, run_metrics
+from feed_axis_sim.bag.columns import columns_of as columns
 from feed_axis_sim.analysis.run_info import RunInfo, config_run_info
 from feed_axis_sim.analysis.streaming import Decimator, SeqTracker
 from feed_axis_sim.bag.columns import BlockDecoder, RawMessage
 from feed_axis_sim.params import load_run_config, parse_run_config, set_by_name
 from feed_axis_sim.sim.batch import simulate
-from feed_axis_sim.sim.records import StatusSample
+from feed_axis_sim.basics.records import StatusSample
 
 ROOT = Path(__file__).resolve().parents[2]
 SERVO = ROOT / "config" / "servo_axis.yaml"
@@ -470,7 +471,7 @@ def test_not_a_bag_is_a_bag_error(tmp_path):
 
 def test_three_axes_are_analysed_per_axis():
     """Per-axis arrays (X, Y, Z) of synthetic records with known moves and energy, through the same code."""
-    from feed_axis_sim.sim.records import DeviationSample, SetpointSample, StateSample
+    from feed_axis_sim.basics.records import DeviationSample, SetpointSample, StateSample
     n, ax = 2000, ("x", "y", "z")
     t = np.arange(n) * 1e-3
     sp_pos = np.stack([0.1 * np.clip(t - 0.2, 0, 0.5), 0.05 * np.clip(t - 0.4, 0, 0.5), 0 * t], axis=1)

@@ -25,7 +25,7 @@ def test_realtime_stamps_are_the_node_clock_equal_across_streams_and_no_clock_is
     from sensor_msgs.msg import JointState
 
     from feed_axis_sim.nodes.qos import status_qos
-    from feed_axis_sim.sim.records import StatusSample
+    from feed_axis_sim.basics.records import StatusSample
     proc = launch_suite(servo_config_path, "--mode", "realtime", "--container", "--duration", "4.0", "--json")
     got: dict[str, list[tuple[int, int, int]]] = {}        # stream -> (seq, stamp, ROS now at receipt) [ns]
     t0: list[int] = []

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from feed_axis_sim.params import load_run_config
-from feed_axis_sim.sim.records import DeviationSample
+from feed_axis_sim.basics.records import DeviationSample
 
 ROOT = Path(__file__).resolve().parents[2]
 

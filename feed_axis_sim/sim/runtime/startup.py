@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from feed_axis_sim.sim.runtime.clock import NsClock, monotonic_ns
-from feed_axis_sim.sim.timebase import NS_PER_S, seconds
+from feed_axis_sim.basics.timebase import NS_PER_S, seconds
 
 __all__ = ["REPORT_EVERY_S", "StartupReport", "describe_wait", "missing_of"]
 
