@@ -32,6 +32,25 @@ def test_in_realtime_a_subscription_waits_for_a_producer_of_the_run():
     assert not awaits_publisher("run_status", "realtime", run_peers("", recording=True))
 
 
+def test_each_node_waits_at_start_for_the_peers_of_its_topics_and_the_plant_for_the_run():
+    from feed_axis_sim.graph import start_peers
+    assert start_peers("plant_integrator") == ("setpoint_generator", "axis_controller", "tcp_deviation_monitor")
+    assert start_peers("plant_integrator", record=True)[-1] == "recorder"
+    assert start_peers("plant_integrator", wait_for="axis_controller") == ("axis_controller",)
+    assert start_peers("setpoint_generator") == ("axis_controller", "tcp_deviation_monitor", "plant_integrator")
+    assert start_peers("axis_controller", record=True) == ("plant_integrator", "setpoint_generator", "recorder")
+    assert start_peers("tcp_deviation_monitor") == ("setpoint_generator", "plant_integrator")
+    assert start_peers("recorder") == ("setpoint_generator", "axis_controller", "plant_integrator",
+                                       "tcp_deviation_monitor")
+
+
+def test_the_executables_read_their_ros_parameters_from_the_command_line():
+    from feed_axis_sim.nodes.entry import ros_parameter
+    argv = ["x", "--ros-args", "--params-file", "f.yaml", "-p", "record:=true", "--param", "wait_for:=a,b"]
+    assert ros_parameter(argv, "record") == "true" and ros_parameter(argv, "wait_for") == "a,b"
+    assert ros_parameter(argv, "run_name") is None
+
+
 def test_a_launch_on_one_host_selects_its_nodes_of_the_run_in_start_order():
     """``feed-axis-sim launch --nodes``: the nodes run here, in the run's start order; a name
     that is not one of the run's is refused with the run's nodes (docs/multi_host.md)."""

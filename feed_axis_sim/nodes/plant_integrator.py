@@ -12,6 +12,7 @@ velocity loop) until commands arrive in their slots again.
 from __future__ import annotations
 
 import array
+import dataclasses
 import json
 import math
 import os
@@ -32,7 +33,6 @@ from feed_axis_sim.description.model import screw_ratios, slide_forces
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.nodes.run import run_node
 from feed_axis_sim.nodes.suite_node import FLUSH_S, SuiteNode
-from feed_axis_sim.nodes.conversion import record_to_msg
 from feed_axis_sim.nodes.qos import stream_qos
 from feed_axis_sim.nodes.scene import publish_description
 from feed_axis_sim.sim.runtime import STALE_S, LoopTimer
@@ -54,8 +54,12 @@ class PlantIntegrator(SuiteNode):
         qos = stream_qos(self.mode)
         self.pub_state = self.create_publisher(PlantState, "state", qos)
         # relative: /clock in the root namespace (what use_sim_time nodes read), /NS/clock for a
-        # namespaced machine, so two machines in one graph keep their own simulated time
-        self.pub_clock = self.create_publisher(Clock, "clock", qos)
+        # namespaced machine, so two machines in one graph keep their own simulated time.
+        # Lockstep only (simulated time), or realtime with publish_clock (the plant's ROS time
+        # of each tick); never over an external /clock
+        self.pub_clock = (self.create_publisher(Clock, "clock", qos)
+                          if not self.use_sim_time and (self.mode == "lockstep" or self.suite["publish_clock"])
+                          else None)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         # joint_states.effort: the force at each slide [N], the motor torque through the screw
         self.screw_ratios = np.asarray(screw_ratios(self.cfg, self.machine))
@@ -63,10 +67,7 @@ class PlantIntegrator(SuiteNode):
         self.pub_description = publish_description(self)
         self.d_joints = self.rates.divider(self.rates.joint_states_hz)
         self.joint_names = list(self.cfg.ros.joint_names)
-        self.sub_cmd = self.create_subscription(DriveCommand, "command", self.on_command, qos)
-        self.stage.warm_up()        # start-up work, not the first period's (lockstep or realtime)
-        if self.mode == "realtime" and hasattr(self.machine, "warm_up_realtime"):
-            self.machine.warm_up_realtime()     # the gantry's bins along its move, before the handshake
+        self.sub_cmd = self.stream_subscription(DriveCommand, "command", self.on_command, qos)
         self.x = self.stage.initial_state()
         self.u = np.zeros(self.stage.n_inputs)
         self.k = 0
@@ -87,18 +88,23 @@ class PlantIntegrator(SuiteNode):
         self.ready_peers: set[str] = set()
         self.self_ready = False
         self._settled_at: float | None = None
-        self._last_waiting: list[str] = []
         self.follow_run_status()
         if self.stage.drive is not None and len(self.stage.drive.ctrls) == 1:
             # the drive closes the velocity loop: controller.k_p, k_i and V_max change here (kv
             # and k_FF on axis_controller, which runs the position loop)
             self.enable_runtime_parameters("controller", CascadeGains, self.stage.drive.set_gains)
+        # the handshake (and its first line: what the plant waits for) before the warm-up, which
+        # takes a second on a loaded machine; "ready" comes from a timer, after it
         self.announce_ready_when([(self.pub_state, "state")], [self.sub_cmd])
         self.watch_lockstep_progress("command from axis_controller")
+        self.stage.warm_up()        # start-up work, not the first period's (lockstep or realtime)
+        if self.mode == "realtime" and hasattr(self.machine, "warm_up_realtime"):
+            self.machine.warm_up_realtime()     # the gantry's bins along its move, before the handshake
 
     def on_ready(self) -> None:
         self.self_ready = True
         self._startup.feed()
+        self._wait_report.restart()
         # on the steady clock: with use_sim_time ROS time stands still until the first /clock
         self._peer_timer = self.create_timer(0.05, self.try_start, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
@@ -107,27 +113,40 @@ class PlantIntegrator(SuiteNode):
             self.ready_peers.add(msg.node)
             self.try_start()
 
-    def waiting_for(self) -> list[str]:
-        """The peers tick 0 waits for: ``wait_for`` if given, else the graph's nodes and any
-        recorder on the graph, until each has said ready; and the state's subscribers."""
-        out = [n for n in self.run_peers() if n != self.get_name() and n not in self.ready_peers]
-        if not out and self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
-            out.append("the state's subscribers to match")
-        return out
+    def waiting_for(self) -> tuple[list[str], list[str]]:
+        """(what tick 0 waits for, the peers that have said ready). Tick 0 waits for the
+        peers (``wait_for`` if given, else the graph's nodes and any recorder on the graph)
+        until each has said ready, then for the state's subscribers. Only what is missing is
+        named: a peer not on the graph; peers on the graph that are not ready yet wait
+        themselves and log what for, so they are named only when nothing else is missing."""
+        peers = [n for n in self.run_peers() if n != self.get_name()]
+        pending = [n for n in peers if n not in self.ready_peers]
+        ready = [n for n in peers if n in self.ready_peers]
+        if pending:
+            ns = self.get_namespace()
+            on_graph = {n for n, nns in self.get_node_names_and_namespaces() if nns == ns}
+            absent = [n for n in pending if n not in on_graph]
+            if absent:
+                up = [n for n in pending if n in on_graph]
+                return ([f"{n} (not on the graph)" for n in absent],
+                        ready + [f"{n} (up, waiting itself)" for n in up])
+            return [f"'ready' from {', '.join(pending)} (up; each logs what it waits for)"], ready
+        if self.pub_state.get_subscription_count() < self.expected_subscribers("state"):
+            return ["the state's subscribers to match"], ready
+        return [], ready
 
     def try_start(self) -> None:
         if self.started or not self.self_ready:
             return
-        waiting = self.waiting_for()
+        waiting, arrived = self.waiting_for()
         if waiting:
             self._settled_at = None
             if self._startup.expired():
                 self._peer_timer.cancel()
                 self.give_up(f"the run did not start within {self._startup.timeout:g} s: waiting for "
-                             + ", ".join(waiting))
-            elif waiting != self._last_waiting:
-                self.get_logger().info(f"waiting for {', '.join(waiting)}")
-            self._last_waiting = waiting
+                             + "; ".join(waiting))
+            elif self._wait_report.due():
+                self.log_wait(waiting, arrived)
             return
         # every peer said ready: give a writer that matched its readers only now (a recorder
         # discovered late) a moment for the reverse match before tick 0
@@ -140,8 +159,14 @@ class PlantIntegrator(SuiteNode):
         self.started = True
         self.mark_run_start()
         self.wall_start = time.perf_counter()
-        self.t_start = float(seconds(self.pace.start()))
+        start_ns = self.pace.start()
+        # the stamps' origin: the node clock at tick 0 (ROS time, read at the loop clock's
+        # reading; with use_sim_time both are the external /clock); lockstep: 0
+        origin_ns = start_ns if self.use_sim_time else self.ros_now_ns()
+        self.t_start = float(seconds(start_ns))
         self.run_origin = self.t_start
+        if self.mode == "realtime":
+            self.set_stamp_origin(origin_ns)
         self.started_at = time.time()
         self.publish_status(StatusSample.RUNNING)      # realtime: with t_start, the suite's tick 0
         self.publish_state()
@@ -152,12 +177,12 @@ class PlantIntegrator(SuiteNode):
 
     def publish_state(self) -> None:
         st = self.stage.observe(self.x, self.u, self.k, self.rates.control_hz)
-        self.publish_stream(self.pub_state, "state", record_to_msg(st, PlantState))
+        self.publish_stream(self.pub_state, "state", self.to_msg(st, PlantState))
         if self.k % self.d_joints == 0:
             self.publish_joint_states(st)
-        if self.k % self.d_clock == 0 and not self.use_sim_time:     # else the external /clock
+        if self.k % self.d_clock == 0 and self.pub_clock is not None:
             clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = split_ns(st.stamp_ns)
+            clock.clock.sec, clock.clock.nanosec = split_ns((self.stamp_origin_ns or 0) + st.stamp_ns)
             self.pub_clock.publish(clock)
         now = time.perf_counter()
         if self.status_file and now - self._last_progress > 0.2:
@@ -172,7 +197,7 @@ class PlantIntegrator(SuiteNode):
         js = JointState(name=self.joint_names, position=array.array("d", st.axis_position.tobytes()),
                         velocity=array.array("d", st.axis_velocity.tobytes()),
                         effort=array.array("d", force.tobytes()))
-        js.header.stamp.sec, js.header.stamp.nanosec = split_ns(st.stamp_ns)
+        js.header.stamp.sec, js.header.stamp.nanosec = split_ns((self.stamp_origin_ns or 0) + st.stamp_ns)
         js.header.frame_id = self.cfg.ros.frame_id
         self.pub_joints.publish(js)
 
@@ -273,16 +298,30 @@ class PlantIntegrator(SuiteNode):
         wall = time.perf_counter() - self.wall_start if self.wall_start else 0.0
         origin = self.t_start if self.mode == "realtime" and self.started else 0.0
         rec = self.status(state, self.sim_time(), wall, self.k, message, origin)
-        self.pub_status.publish(record_to_msg(rec, RunStatus))
+        if self.mode == "realtime" and not self.started:        # before tick 0: at its ROS time
+            rec = dataclasses.replace(rec, stamp_ns=self.ros_now_ns())
+        # realtime: stamped t0 + k x period on ROS time (RUNNING: t0 itself, the run's origin)
+        self.pub_status.publish(self.to_msg(rec, RunStatus))
 
     def on_run_end(self) -> None:
         pass        # the plant ends the run itself
+
+    def on_stop_request(self) -> bool:
+        """Realtime, once running (a run with no end ends this way): the run ends here as at
+        its last tick, DONE with the loop statistics, so every node finishes in order and the
+        recorder closes a bag that holds what was published. Lockstep stops at once."""
+        if self.mode != "realtime" or not self.started or self.finished:
+            return False
+        if getattr(self, "loop_timer", None) is not None:
+            self.loop_timer.cancel()
+        self.done(0)
+        return True
 
     def write_status_file(self, done: bool) -> None:
         wall = time.perf_counter() - self.wall_start
         data: dict[str, Any] = {"sim_time_s": self.sim_time(), "wall_time_s": wall, "ticks": self.k,
                 "started_at": self.started_at,
-                "total_ticks": self.n_ticks, "done": done, "exit_code": self.exit_code}
+                "total_ticks": None if self.endless else self.n_ticks, "done": done, "exit_code": self.exit_code}
         if self.mode == "realtime":
             data["loop"] = self.loop_report()
         tmp = self.status_file + ".tmp"

@@ -113,7 +113,8 @@ class Recorder(SuiteNode):
             self.scene = SceneWriter(frames, self.bag.write_cdr, ns)
             self.derived.append(self.scene.record_cdr)
         # duration x rate per stream; run_status is not a stream
-        self.expected = {f"{ns}/{t}": -(-self.n_ticks // d.get(t, 1)) for t in named_streams if t != "run_status"}
+        self.expected = {} if self.endless else {f"{ns}/{t}": -(-self.n_ticks // d.get(t, 1))
+                                                 for t in named_streams if t != "run_status"}
         self._last_total, self._last_progress = -1, 0.0
         self.subs: list[Any] = []
         self._pending: set[str] = set()       # streams whose channel comes with their first message
@@ -261,6 +262,11 @@ class Recorder(SuiteNode):
 
     def on_run_end(self) -> None:
         pass        # check_end decides, from the message counts
+
+    def on_stop_request(self) -> bool:
+        """Realtime, once the run has started: record on until the plant's DONE (it ends the
+        run on the same signal) and close then, bounded by run_nodes' STOP_GRACE_S."""
+        return self.mode == "realtime" and self._cpu0 is not None and not self.finished
 
     def node_report(self) -> dict[str, Any]:
         out = super().node_report()

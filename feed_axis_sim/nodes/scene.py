@@ -69,7 +69,8 @@ class TcpFramePublisher:
             return
         from geometry_msgs.msg import TransformStamped
         out = []
-        sec, nsec = split_ns(dev.stamp_ns)
+        # realtime: on ROS time, the stamp of the deviation sample (t0 + seq x period)
+        sec, nsec = split_ns((getattr(self.node, "stamp_origin_ns", 0) or 0) + dev.stamp_ns)
         for f in tcp_frames(self.base, self.magnification, dev.nominal, dev.deviation):
             t = TransformStamped()
             t.header.stamp.sec, t.header.stamp.nanosec = sec, nsec

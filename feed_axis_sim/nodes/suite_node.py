@@ -7,8 +7,10 @@ core; what a node decides about time, order and silence is in :mod:`feed_axis_si
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
+import math
 import os
 import time
 from typing import Any, Callable
@@ -20,6 +22,7 @@ from rclpy.task import Future
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.selection import records_at_start
 from feed_axis_sim.graph import CONSUMERS, PRODUCERS, RECORDER, awaits_publisher, run_peers
+from feed_axis_sim.nodes import stop
 from feed_axis_sim.nodes.conversion import msg_to_record, record_to_msg
 from feed_axis_sim.nodes.parameters import SuiteParameters
 from feed_axis_sim.nodes.qos import status_qos
@@ -32,11 +35,16 @@ from feed_axis_sim.basics.records import StatusSample
 from feed_axis_sim.sim.runtime.notices import Notices
 from feed_axis_sim.sim.runtime.policy import newest_seq
 from feed_axis_sim.sim.runtime.run_end import RunEnd
+from feed_axis_sim.sim.runtime.startup import StartupReport, describe_wait, missing_of
 from feed_axis_sim.sim.runtime.status import StatusSource
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S, ProgressWatchdog
-from feed_axis_sim.basics.timebase import seconds
+from feed_axis_sim.basics.timebase import seconds, stamp_of
 
-__all__ = ["FLUSH_S", "SuiteNode"]
+__all__ = ["FLUSH_S", "NO_END_TICKS", "SuiteNode"]
+
+#: the tick count of a run with no end (``duration`` < 0): beyond any run (about 70 million
+#: years at 1 kHz), an int, so that every count stays an integer
+NO_END_TICKS = 2 ** 61
 
 #: how long a finishing node waits for its reliable readers to acknowledge what it published
 #: [s]: at once when they have; a recorder on a loaded machine lags seconds, and what is not
@@ -56,10 +64,15 @@ class SuiteNode(SuiteParameters):
         self.machine: Machine = build_machine(self.cfg)
         self.mode = self.cfg.clock_mode
         self.rates = self.cfg.rates
-        self.n_ticks = int(round(self.machine.duration * self.rates.control_hz))
+        # a run with no end (duration < 0, realtime): ticks without a bound, until it is stopped
+        self.endless = not math.isfinite(self.machine.duration)
+        self.n_ticks = NO_END_TICKS if self.endless else int(round(self.machine.duration * self.rates.control_hz))
         # realtime on an external /clock (a cell simulator, a bag played with --clock): the
         # loops pace on ROS time; the node's timers follow it by themselves
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._held: list[tuple[Callable[[Any], None], Any]] = []
+        if self.mode == "lockstep":
+            self.stamp_origin_ns = 0
         self.notices = Notices()
         self.status_source = StatusSource(name, self.cfg.machine, self.mode)
         self.run_end = RunEnd()
@@ -168,30 +181,88 @@ class SuiteNode(SuiteParameters):
         """Start-up handshake: publish "ready" (STARTING) once every publisher (with its topic)
         sees the subscribers the graph gives it and every subscription that
         :func:`~feed_axis_sim.graph.awaits_publisher` sees a publisher. Both sides must have
-        matched: a reader drops samples of a writer it has not discovered yet. Waiting longer
-        than ``startup_timeout`` stops the node (exit 1), naming what it waits for."""
+        matched: a reader drops samples of a writer it has not discovered yet. Meanwhile the
+        node logs every REPORT_EVERY_S what has arrived and what it still waits for, naming
+        only the nodes missing from the graph (:meth:`start_wait`); its executable said at
+        once which peers it waits for (:func:`feed_axis_sim.nodes.entry.announce_start`).
+        Waiting longer than ``startup_timeout``
+        from the process's start stops the node (exit 1), naming what it waits for."""
         peers = self.run_peers()
         self._ready_spec = (pubs, [s for s in subs
                                    if awaits_publisher(s.topic_name.rsplit("/", 1)[-1], self.mode, peers)])
-        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]))
+        self._startup = ProgressWatchdog(float(self.suite["startup_timeout"]), since_ns=stop.STARTED_NS)
+        self._wait_report = StartupReport()
         self._ready_timer = self.create_timer(0.005, self._check_ready)
 
-    def unmatched(self) -> list[str]:
-        """What the start-up handshake still waits for."""
+    _ready_done = False
+
+    def unmatched(self) -> bool:
+        """Does the start-up handshake still wait for a match (cheap: the match counts only)?"""
         pubs, subs = self._ready_spec
-        out = [f"{n - p.get_subscription_count()} more subscriber(s) of '{topic}' "
-               f"({', '.join(CONSUMERS.get(topic, ())) or 'the recorder'})"
-               for p, topic in pubs if p.get_subscription_count() < (n := self.expected_subscribers(topic))]
-        return out + [f"a publisher of '{s.topic_name}' ({PRODUCERS.get(s.topic_name.rsplit('/', 1)[-1], '?')})"
-                      for s in subs if s.get_publisher_count() < 1]
+        return (any(p.get_subscription_count() < self.expected_subscribers(topic) for p, topic in pubs)
+                or any(s.get_publisher_count() < 1 for s in subs))
+
+    def _graph_nodes(self, infos: Any) -> list[str]:
+        ns = self.get_namespace()
+        return [i.node_name for i in infos if i.node_namespace == ns]
+
+    def start_wait(self) -> tuple[list[str], list[str]]:
+        """(what the handshake waits for, the peers that have arrived): a node missing from the
+        graph is named with its roles ("axis_controller (publisher of 'command')"); a peer that
+        is on the graph but not matched yet is "the match of '<topic>' with <node>"; the other
+        peers have arrived."""
+        pubs, subs = self._ready_spec
+        roles: dict[str, list[str]] = {}
+        matching: list[str] = []
+        expected: list[str] = []
+        for p, topic in pubs:
+            want = list(CONSUMERS.get(topic, ()))
+            if self.expected_subscribers(topic) > len(want):
+                want.append(RECORDER)
+            expected += want
+            if p.get_subscription_count() >= self.expected_subscribers(topic):
+                continue
+            absent = missing_of(want, self._graph_nodes(self.get_subscriptions_info_by_topic(p.topic_name)))
+            for n in absent:
+                roles.setdefault(n, []).append(f"subscriber of '{topic}'")
+            if not absent:
+                matching.append(f"the match of '{topic}' with {', '.join(want)}")
+        for s in subs:
+            topic = s.topic_name.rsplit("/", 1)[-1]
+            producer = PRODUCERS.get(topic, "?")
+            expected.append(producer)
+            if s.get_publisher_count() >= 1:
+                continue
+            if producer in self._graph_nodes(self.get_publishers_info_by_topic(s.topic_name)):
+                matching.append(f"the match of '{topic}' with {producer}")
+            else:
+                roles.setdefault(producer, []).append(f"publisher of '{topic}'")
+        missing = [f"{n} ({', '.join(r)})" for n, r in roles.items()] + matching
+        waiting = set(roles) | {m.rsplit(" with ", 1)[-1] for m in matching}
+        arrived = list(dict.fromkeys(n for n in expected if n not in waiting and n != self.get_name()))
+        return missing, arrived
+
+    def log_wait(self, missing: list[str], arrived: list[str]) -> None:
+        """One line of the start-up wait on the log (INFO): what is missing, what has arrived."""
+        if missing:
+            self.get_logger().info(describe_wait(missing, arrived, self._startup.silent_for(),
+                                                 self._startup.timeout))
 
     def _check_ready(self) -> None:
-        missing = self.unmatched()
-        if missing:
-            if self._startup.expired():
-                self.give_up(f"the run did not start within {self._startup.timeout:g} s: not matched: "
-                             + "; ".join(missing))
+        if self._ready_done:
             return
+        if self.unmatched():
+            expired = self._startup.expired()
+            if expired or self._wait_report.due():
+                missing, arrived = self.start_wait()
+                if expired:
+                    self._ready_timer.cancel()
+                    self.give_up(f"the run did not start within {self._startup.timeout:g} s of the process's "
+                                 "start: waiting for " + "; ".join(missing))
+                elif missing:
+                    self.log_wait(missing, arrived)
+            return
+        self._ready_done = True
         self._ready_timer.cancel()
         # What start-up allocated (numpy, scipy, numba, rclpy: a few 1e5 objects) moves to
         # the permanent generation: a full collection in a loop no longer traverses it.
@@ -205,17 +276,24 @@ class SuiteNode(SuiteParameters):
 
     def on_ready(self) -> None:
         """Called once this node's own topics are matched. The run starts with the plant's
-        RUNNING: a node that does not hear it within the start-up timeout stops."""
+        RUNNING: a node that does not hear it within the start-up timeout stops; meanwhile
+        it says every REPORT_EVERY_S that it waits for it."""
         self._startup.feed()
+        self._wait_report.restart()
         self._start_timer = self.create_timer(1.0, self._check_started)
 
     def _check_started(self) -> None:
         if self._cpu0 is not None:
             self._start_timer.cancel()
-        elif self._startup.expired():
+            return
+        plant = "plant_integrator"
+        what = (f"{plant} (not on the graph)" if (plant, self.get_namespace()) not in
+                self.get_node_names_and_namespaces() else f"the run's start (RUNNING from {plant})")
+        if self._startup.expired():
             self._start_timer.cancel()
-            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: "
-                         "no RUNNING from plant_integrator")
+            self.give_up(f"ready, but the run did not start within {self._startup.timeout:g} s: waiting for {what}")
+        elif self._wait_report.due():
+            self.log_wait([what], [])
 
     def give_up(self, text: str) -> None:
         """A bounded wait ran out: say what for, stop with exit code 1."""
@@ -249,7 +327,49 @@ class SuiteNode(SuiteParameters):
             self.give_up(f"lockstep stalled: no {self._progress_what} for {self._progress.silent_for():.0f} s")
 
     def publish_status(self, state: int, message: str = "") -> None:
-        self.pub_status.publish(record_to_msg(self.status(state, message=message), fam.RunStatus))
+        rec = self.status(state, message=message)
+        if self.mode == "realtime":         # an event of this node, at its ROS time
+            rec = dataclasses.replace(rec, stamp_ns=self.ros_now_ns())
+        self.pub_status.publish(record_to_msg(rec, fam.RunStatus))
+
+    def ros_now_ns(self) -> int:
+        """[ns] The node clock's time: the wall clock, or /clock with use_sim_time."""
+        return int(self.get_clock().now().nanoseconds)
+
+    #: [ns] the ROS time of the run's tick 0, every stream's stamp origin: 0 in lockstep
+    #: (simulated time from 0); realtime: the plant's clock reading at tick 0, carried by the
+    #: header stamp of its RUNNING status (None until then)
+    stamp_origin_ns: int | None = None
+
+    def to_msg(self, rec: Any, msg_cls: type) -> Any:
+        """The message of a stream record, stamped on the run's timebase: ``stamp_origin_ns``
+        + the record's stamp (seq x period), so that in realtime every stamp is ROS time and
+        the samples of one tick carry one stamp across streams."""
+        return record_to_msg(rec, msg_cls, self.stamp_origin_ns or 0)
+
+    #: realtime: stream samples held until the run's tick 0 is known, at most this many
+    HOLD_MAX = 64
+
+    def stream_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None], qos: Any) -> Any:
+        """A subscription to one of the suite's streams. Realtime: a sample that arrives before
+        the plant's RUNNING (topics are not ordered against each other) is held, up to
+        HOLD_MAX, and handed to ``callback`` once the stamp origin is known."""
+        def on_message(msg: Any) -> None:
+            if self.stamp_origin_ns is None:
+                if len(self._held) < self.HOLD_MAX:
+                    self._held.append((callback, msg))
+                return
+            callback(msg)
+        return self.create_subscription(msg_type, topic, on_message, qos)
+
+    def set_stamp_origin(self, origin_ns: int) -> None:
+        """The run's tick 0 on ROS time is known: the samples held meanwhile are handled."""
+        if self.stamp_origin_ns is not None:
+            return
+        self.stamp_origin_ns = int(origin_ns)
+        held, self._held = self._held, []
+        for callback, msg in held:
+            callback(msg)
 
     def status(self, state: int, sim_time: float = 0.0, wall: float = 0.0, cycles: int = 0,
                message: str = "", origin: float = 0.0) -> StatusSample:
@@ -279,7 +399,7 @@ class SuiteNode(SuiteParameters):
         """The record of an incoming ``msg`` of ``topic`` if the edge takes it: ``check`` (the
         values, :class:`~feed_axis_sim.sim.inputs.InputCheck`) and :meth:`in_sequence` (``seq_check``,
         a stream of ``period`` [s]); else None, rejected (counted, warned)."""
-        rec = msg_to_record(msg, record_cls)
+        rec = msg_to_record(msg, record_cls, self.stamp_origin_ns or 0)
         reason = check(rec) or self.in_sequence(seq_check, rec.seq, period)
         if reason:
             self.reject(topic, reason)
@@ -287,9 +407,14 @@ class SuiteNode(SuiteParameters):
         return rec
 
     def _on_status(self, msg: Any) -> None:
+        if (msg.node == "plant_integrator" and msg.state == StatusSample.FAULT and self._cpu0 is None
+                and not self.finished and self.get_name() != "plant_integrator"):
+            # the plant gave up before tick 0: this run never started, nothing here succeeded
+            return self.give_up(f"the run did not start: plant_integrator: {msg.message}")
         if msg.node == "plant_integrator" and msg.state == StatusSample.RUNNING:
             if msg.origin_s > 0.0 and self.run_origin is None:
                 self.run_origin = msg.origin_s
+                self.set_stamp_origin(stamp_of(msg))      # realtime: tick 0 on ROS time
             self.mark_run_start()
         self.on_status(msg)
         if msg.node == "plant_integrator" and msg.state in (StatusSample.DONE, StatusSample.FAULT):
@@ -341,6 +466,12 @@ class SuiteNode(SuiteParameters):
             out["loop"] = loop.stats()
         out["scheduling"] = scheduling()
         return out
+
+    def on_stop_request(self) -> bool:
+        """SIGINT or SIGTERM (the first): True when this node ends the run in order now and
+        :func:`~feed_axis_sim.nodes.run.run_nodes` should let it finish (bounded); False: it
+        stops at once (the default)."""
+        return False
 
     def close_outputs(self) -> None:
         """Close what the node wrote (the recorder: its bag); :func:`run_node` calls it before
