@@ -131,8 +131,8 @@ def bringup_launch_description(config_file: str) -> Any:
     from launch_ros.substitutions import FindPackageShare
     from feed_axis_sim.launch_description import CHOICES, _arguments, on_node_exit
     machine = Path(config_file).stem
-    # the cell's inputs exist in realtime; a cell runs until it is stopped (an hour by default)
-    defaults = {"clock_mode": "realtime", "duration": "3600.0", "record": "false",
+    # the cell's inputs exist in realtime; a cell runs until it is stopped (no end)
+    defaults = {"clock_mode": "realtime", "duration": "-1", "record": "false",
                 "namespace": ""}
     described = {"namespace": "namespace of the controller manager, its controllers and robot_state_publisher"}
     args = [(n, defaults.get(n, d), described.get(n, text), CHOICES.get(n)) for n, d, text in _arguments(config_file)]

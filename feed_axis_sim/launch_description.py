@@ -1,7 +1,7 @@
 """The suite as a ROS 2 launch description, for `ros2 launch` on a regular install.
 
     ros2 launch feed_axis_sim <machine>.launch.py [params_file:=FILE] [clock_mode:=lockstep|realtime]
-        [duration:=S] [namespace:=NS] [use_sim_time:=true|false] [record:=true|false]
+        [duration:=auto|S|-1] [namespace:=NS] [use_sim_time:=true|false] [record:=true|false]
         [record_dir:=bags] [run_name:=NAME] [container:=auto|true|false]
 
 Starts the graph of the project's launcher (:mod:`feed_axis_sim.launcher`): a process per
@@ -14,12 +14,13 @@ imported only when called.
 """
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any
 
 from feed_axis_sim.graph import CONTAINER, RECORDER, nodes_of_run
-from feed_axis_sim.params import realtime_profile
+from feed_axis_sim.params import NO_END, realtime_profile
 
 __all__ = ["suite_launch_description", "suite_processes", "check_arguments", "gain_warning", "on_node_exit",
            "fail_launch", "start_suite", "PACKAGE", "CHOICES", "NO_PROFILE"]
@@ -46,7 +47,9 @@ def _arguments(config_file: str) -> list[tuple[str, Any, str]]:
          "ROS 2 parameter file (/**: ros__parameters:) of the machine, for every node"),
         ("clock_mode", "lockstep", "lockstep: simulated time, deterministic, as fast as the machine "
          "allows; realtime: wall-clock loops, latest-value streams"),
-        ("duration", "0.0", "simulated time to run [s]; 0: the length of the setpoint cycle of the parameter file"),
+        ("duration", "auto", "simulated time to run [s]; 0: the length of the setpoint cycle of the parameter "
+         "file; -1: no end (realtime: until shut down, Ctrl-C or SIGTERM); auto: 0 in lockstep, -1 in realtime "
+         "(a cell's machine stays up and takes moves)"),
         ("namespace", "", "namespace of every node, topic, service and action (/diagnostics stays absolute)"),
         ("use_sim_time", "false", "true: the realtime loops run on an external /clock"),
         ("record", "true", "record every stream and run_status to record_dir/run_name "
@@ -63,11 +66,21 @@ def _arguments(config_file: str) -> list[tuple[str, Any, str]]:
     ]
 
 
-def _duration(text: str) -> float:
+def _duration(text: str, clock_mode: str) -> float:
+    """The run's duration [s] from the argument: ``auto`` is the cycle's length in lockstep and
+    no end (-1) in realtime."""
+    if text == "auto":
+        return NO_END if clock_mode == "realtime" else 0.0
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise ValueError(f"launch argument duration:={text!r} is not a number of seconds") from None
+        raise ValueError(f"launch argument duration:={text!r} is not a number of seconds, -1 or auto") from None
+    if not math.isfinite(value):
+        raise ValueError(f"launch argument duration:={text!r} must be finite (no end: -1, realtime)")
+    if value < 0 and clock_mode != "realtime":
+        raise ValueError(f"launch argument duration:={text!r} (no end) needs clock_mode:=realtime: "
+                         "a lockstep run must end")
+    return value
 
 
 def fail_launch(context: Any, line: str) -> list[Any]:
@@ -94,7 +107,7 @@ def check_arguments(context: Any) -> list[Any]:
         if arg[name] not in values:
             return fail_launch(context, f"launch argument {name}:={arg[name]!r} is not one of {', '.join(values)}")
     try:
-        _duration(arg["duration"])
+        _duration(arg["duration"], arg["clock_mode"])
     except ValueError as err:
         return fail_launch(context, str(err))
     profile = arg["realtime_profile"]
@@ -115,7 +128,7 @@ def suite_processes(context: Any, namespace: str | None = None) -> list[Any]:
     record = arg["record"] == "true"
     # the nodes start in step by themselves: no launcher-only parameters; `record` tells the
     # plant to wait for the recorder (and the container to compose one)
-    run = {"clock_mode": arg["clock_mode"], "duration": _duration(arg["duration"]),
+    run = {"clock_mode": arg["clock_mode"], "duration": _duration(arg["duration"], arg["clock_mode"]),
            "use_sim_time": arg["use_sim_time"] == "true", "record": record}
     # strings as given: launch_ros reads a plain string value as YAML (run_name:=20250101 an int)
     bag = {k: ParameterValue(arg[k], value_type=str) for k in ("record_dir", "run_name")}

@@ -304,7 +304,8 @@ def test_container_true_starts_every_node_in_one_suite_container(record, api):
     params_file, *_, over = node["parameters"]       # realtime: the profile in between
     assert params_file == context.launch_configurations["params_file"]
     # `record` goes to every node: the container composes a recorder, the plant waits for it
-    assert over == {"clock_mode": "realtime", "duration": 0.0, "use_sim_time": True, "record_dir": "bags",
+    # duration:=auto in realtime: no end, the machine of a cell stays up until it is shut down
+    assert over == {"clock_mode": "realtime", "duration": -1.0, "use_sim_time": True, "record_dir": "bags",
                     "run_name": "20250101", "record": record == "true"}
 
 
@@ -319,6 +320,8 @@ def test_container_auto_composes_the_realtime_graph_only(clock_mode, composed, a
     ("record", "yes", "record:='yes' is not one of true, false"),
     ("container", "1", "container:='1' is not one of auto, true, false"),
     ("duration", "abc", "duration:='abc' is not a number of seconds"),
+    ("duration", "-1", "duration:='-1' (no end) needs clock_mode:=realtime"),
+    ("duration", "inf", "duration:='inf' must be finite"),
     ("realtime_profile", "/nonexistent.yaml", "realtime_profile:='/nonexistent.yaml' is not a file"),
     ("robot_state_publisher", "yes", "robot_state_publisher:='yes' is not one of auto, true, false")])
 def test_a_value_that_cannot_run_is_refused_before_any_node_with_one_line(argument, value, says, api):
@@ -523,3 +526,11 @@ def test_the_controllers_file_matches_the_descriptions_joints_and_interfaces(pat
 def test_the_bringup_refuses_a_value_that_cannot_run_before_any_node(argument, value, says, api):
     context, nodes, _ = _run(api, BRINGUP_FILES[0], **{argument: value})
     assert nodes == [] and len(context.asyncio_loop.errors) == 1 and says in context.asyncio_loop.errors[0]
+
+
+@pytest.mark.parametrize("clock_mode, given, expected", [("lockstep", None, 0.0), ("realtime", None, -1.0),
+                                                          ("realtime", "-1", -1.0), ("realtime", "5", 5.0)])
+def test_duration_auto_is_the_cycle_in_lockstep_and_no_end_in_realtime(clock_mode, given, expected, api):
+    extra = {"duration": given} if given is not None else {}
+    _, nodes, _ = _run(api, ROOT / "launch/servo_axis.launch.py", clock_mode=clock_mode, container="false", **extra)
+    assert {n["parameters"][-1]["duration"] for n in nodes} == {expected}
