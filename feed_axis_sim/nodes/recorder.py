@@ -25,6 +25,7 @@ fresh name.
 """
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -291,6 +292,11 @@ class Recorder(SuiteNode):
                 self.on_message(t, d)
         if self.bag is not None:      # None: refused at start-up, nothing was written
             self.bag.close()          # SIGINT or an error: what was written stays readable
+            if not self.run_started and self.path.exists():
+                # the run never reached tick 0 (a node missing, refused or stopped): the
+                # handshake's statuses are no run, and the name stays free for the next try
+                shutil.rmtree(self.path, ignore_errors=True)
+                self.get_logger().info(f"the run did not start: no bag written at {self.path}")
 
     def destroy_node(self) -> None:
         self.close_outputs()

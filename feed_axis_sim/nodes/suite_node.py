@@ -448,6 +448,11 @@ class SuiteNode(SuiteParameters):
     _cpu0: float | None = None
     _wall0: float | None = None
 
+    @property
+    def run_started(self) -> bool:
+        """Whether the run reached tick 0 (the plant's RUNNING heard, or, the plant, sent)."""
+        return self._cpu0 is not None
+
     def mark_run_start(self) -> None:
         if self._cpu0 is None:
             self._cpu0, self._wall0 = time.process_time(), time.perf_counter()

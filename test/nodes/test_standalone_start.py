@@ -149,3 +149,17 @@ def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_and_stops
             if "waiting for" in line:
                 waited = line.split("waiting for", 1)[1].split("(arrived", 1)[0]
                 assert "tcp_deviation_monitor" not in waited and "setpoint_generator" not in waited, line
+
+
+def test_a_run_that_never_started_leaves_no_bag(tmp_path):
+    """The controller missing, the recorder up: the run never reaches tick 0, every node stops
+    at its start-up timeout, and the recorder removes what the handshake wrote, so the run
+    name is free for the next try."""
+    cfg = CONFIG / "servo_axis.yaml"
+    run = ("clock_mode:=lockstep", "startup_timeout:=10.0")
+    procs = {n: _ros2_run(n, cfg, *run, "record:=true", cwd=tmp_path) for n in NODES if n != "axis_controller"}
+    procs[RECORDER] = _ros2_run(RECORDER, cfg, *run, "record_dir:=bags", "run_name:=never", cwd=tmp_path)
+    res = _finish(procs, timeout=120)
+    assert all(code != 0 for n, (code, _) in res.items() if n != RECORDER), {n: c for n, (c, _) in res.items()}
+    assert "the run did not start: no bag written" in res[RECORDER][1], res[RECORDER][1][-1500:]
+    assert not (tmp_path / "bags/never").exists()
