@@ -16,6 +16,7 @@ import pytest
 from feed_axis_sim.graph import NODES, RECORDER
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow,   # a colcon build of its own: minutes (CI runs the slow set)
+              pytest.mark.timeout(1800),
               # the suite run by `colcon test` in the workspace this module builds does not build another
               pytest.mark.skipif(bool(os.environ.get("FEED_AXIS_SIM_WORKSPACE_TEST")),
                                  reason="inside the workspace test's own colcon test")]
@@ -99,7 +100,18 @@ def test_nodes_run_from_the_workspace_install_equal_the_batch_run(workspace, tmp
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
 
 
+#: the tests that find the package through its install (the ament index, lib/, share/, the
+#: executables): what `colcon test` checks beyond `make test`, which runs every test on the venv
+INSTALL_TESTS = ("test_node_executables", "test_standalone_start", "test_exit_codes", "test_launch_description",
+                 "test_package_dependencies", "test_core_imports_no_rclpy", "test_description", "test_recorder_bag_names")
+
+
 def test_colcon_test_passes_against_the_workspace_install(workspace):
-    out = _in_workspace(workspace, "export FEED_AXIS_SIM_WORKSPACE_TEST=1; colcon test --event-handlers console_direct+ && colcon test-result --verbose",
-                        workspace, timeout=3600)
+    """`colcon test` (ament_cmake_pytest, the suite's pytest on the install) passes; here on the
+    tests that depend on where the package is installed (the full suite: `colcon test` with
+    no PYTEST_ADDOPTS, about as long as `make test`)."""
+    select = shlex.quote("-k " + shlex.quote(" or ".join(INSTALL_TESTS)))
+    out = _in_workspace(workspace, f"export FEED_AXIS_SIM_WORKSPACE_TEST=1 PYTEST_ADDOPTS={select};"
+                        " colcon test --event-handlers console_direct+ && colcon test-result --verbose",
+                        workspace, timeout=1700)
     assert out.returncode == 0, out.stdout[-6000:] + out.stderr[-2000:]
