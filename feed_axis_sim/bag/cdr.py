@@ -112,10 +112,7 @@ def shift_header_stamp(data: bytes | memoryview, delta_ns: int, topic: str) -> b
     CdrError
         Unsupported encapsulation, or a payload too short to hold the stamp.
     """
-    le = little_endian(data, topic)
-    if len(data) < 12:
-        raise CdrError(f"topic '{topic}': a {len(data)}-byte payload cannot hold header.stamp")
-    sec, nsec = _STAMP[le].unpack_from(data, 4)
+    stamp = header_stamp_ns(data, topic)
     out = bytearray(data)
-    _STAMP[le].pack_into(out, 4, *split_ns(to_ns(sec, nsec) + delta_ns))
+    _STAMP[little_endian(data, topic)].pack_into(out, 4, *split_ns(stamp + delta_ns))
     return bytes(out)
