@@ -288,3 +288,17 @@ def test_the_field_plan_matches_the_message_definitions(topic):
             assert node in (3, 4) and args[0][1][0] == "float64", name
         else:
             assert node == 1, name
+
+
+@pytest.mark.parametrize("big_endian", [False, True])
+def test_shifting_a_header_stamp_moves_it_and_nothing_else(big_endian):
+    """A realtime bag read from its tick 0: the stamp moves by the run's origin, across a
+    second boundary, in either byte order; every other byte stays."""
+    import struct
+    order = ">" if big_endian else "<"
+    data = bytes([0, 0 if big_endian else 1, 0, 0]) + struct.pack(f"{order}iI", 1_700_000_000, 999_999_000) + b"rest"
+    from feed_axis_sim.bag.cdr import shift_header_stamp
+    out = shift_header_stamp(data, 2_000, "/state")
+    assert header_stamp_ns(out, "/state") == header_stamp_ns(data, "/state") + 2_000
+    assert struct.unpack_from(f"{order}iI", out, 4) == (1_700_000_001, 1_000)
+    assert out[:4] == data[:4] and out[12:] == data[12:]
