@@ -292,11 +292,17 @@ class Recorder(SuiteNode):
                 self.on_message(t, d)
         if self.bag is not None:      # None: refused at start-up, nothing was written
             self.bag.close()          # SIGINT or an error: what was written stays readable
-            if not self.run_started and self.path.exists():
-                # the run never reached tick 0 (a node missing, refused or stopped): the
-                # handshake's statuses are no run, and the name stays free for the next try
+            if not self.run_started and self.path.exists() and not self._recorded_data():
+                # the run never reached tick 0 (a node missing, refused or stopped) and nothing
+                # but the handshake's statuses came: no run to keep, the name stays free
                 shutil.rmtree(self.path, ignore_errors=True)
                 self.get_logger().info(f"the run did not start: no bag written at {self.path}")
+
+    def _recorded_data(self) -> bool:
+        """Whether the bag holds a message other than a status or the machine's description."""
+        ns = self.get_namespace().rstrip("/")
+        handshake = {f"{ns}/run_status", *scene_topics(ns)}
+        return any(n for t, n in self.bag.counts.items() if t not in handshake) if self.bag is not None else False
 
     def destroy_node(self) -> None:
         self.close_outputs()

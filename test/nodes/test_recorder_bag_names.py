@@ -61,18 +61,19 @@ def test_a_named_bag_that_exists_is_refused_with_one_line_and_exit_3(tmp_path):
         assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
     finally:
         assert _stop(first) == 0
-    from feed_axis_sim.bag.reader import read_run
-    assert read_run(bag).machine == "servo_axis"
+    # no run came (a recorder alone): the handshake's bag is removed, the name free again
+    assert not bag.exists()
 
 
 def test_without_a_run_name_every_bag_gets_a_fresh_name(tmp_path):
     bags: set[Path] = set()
-    for _ in range(2):
-        proc = _recorder(tmp_path)
-        try:
-            bags.add(_bag_started(tmp_path, proc, bags))
-        finally:
-            assert _stop(proc) == 0
+    procs = []
+    try:
+        for _ in range(2):          # side by side: the second sees the first's bag
+            procs.append(_recorder(tmp_path))
+            bags.add(_bag_started(tmp_path, procs[-1], bags))
+    finally:
+        assert all(_stop(p) == 0 for p in procs)
     assert len(bags) == 2
     assert all(re.fullmatch(r"servo_axis_\d{8}_\d{6}(_\d+)?", b.name) for b in bags)
 
