@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import shlex
+import signal
 import subprocess
 from pathlib import Path
 
@@ -32,8 +33,16 @@ def _bash(script: str, cwd: Path, timeout: float) -> subprocess.CompletedProcess
     env = {k: v for k, v in os.environ.items()
            if k not in ("AMENT_PREFIX_PATH", "CMAKE_PREFIX_PATH", "COLCON_PREFIX_PATH", "PYTHONPATH",
                         "VIRTUAL_ENV", "LD_LIBRARY_PATH", "_ROS_WHEELS_BOOTSTRAP_COMPLETE")}
-    return subprocess.run(["bash", "-c", f"set -e; {ROS_SHELL}; {script}"], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    # a session of its own: on a timeout (or the test's own) the whole tree goes, colcon's children too
+    proc = subprocess.Popen(["bash", "-c", f"set -e; {ROS_SHELL}; {script}"], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
 @pytest.fixture(scope="module")
