@@ -263,6 +263,7 @@ def test_x_z_to_y_within_factor_1p5_of_52um_at_every_corner(plant_params):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)        # beyond the suite's 300 s per test
 def test_coupling_criterion_of_the_shipped_file(plant_params):
     # ~2-8 min: the whole criterion (every pair, ratio, ordering, superposition) with all six moves at
     # x0 = 300 / 400 / 500 mm and zeta = 0.003 / 0.02 (docs/gantry.md, "Coupling"): the shipped set misses
@@ -272,6 +273,7 @@ def test_coupling_criterion_of_the_shipped_file(plant_params):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2700)        # beyond the suite's 300 s per test
 def test_identify_table2_alone_meets_all_13_entries(plant_params):
     # ~5-15 min: the Table-2 end of the front (coupling_weight 0, seed 1, from the shipped file): all 13
     # entries of Table 2 within 5.5 % by tracked branch, order 2 highest at mid-stroke
