@@ -220,4 +220,5 @@ def test_a_topic_of_a_type_not_installed_is_named_once_and_skipped(tmp_path):
         node.destroy_node()
     finally:
         rclpy.shutdown()
-    assert (tmp_path / "u" / "metadata.yaml").is_file()          # closed, readable
+    # no run came and nothing but the handshake was recorded: the bag is removed, its name free
+    assert not (tmp_path / "u").exists()
