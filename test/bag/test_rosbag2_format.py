@@ -181,3 +181,17 @@ def test_the_run_info_reads_back_a_joint_named_y_as_a_string():
     from feed_axis_sim.basics.rosyaml import load_ros_yaml
     info = run_info("gantry", "batch", {"ros": {"joint_names": ["x", "y", "z"], "flag": True}}, {"control_hz": 1000})
     assert load_ros_yaml(info["feed_axis_sim.parameters"]) == {"ros": {"joint_names": ["x", "y", "z"], "flag": True}}
+
+
+def test_an_older_bags_interface_names_map_to_the_installed_package():
+    """Bags written while the interfaces were the package feed_axis_msgs name their types so;
+    the readers and the player take them as feed_axis_sim's (the same .msg definitions)."""
+    from feed_axis_sim.bag.typestore import current_type, typestore
+    assert current_type("feed_axis_msgs/msg/PlantState") == "feed_axis_sim/msg/PlantState"
+    assert current_type("feed_axis_msgs/action/MoveAxes") == "feed_axis_sim/action/MoveAxes"
+    assert current_type("sensor_msgs/msg/JointState") == "sensor_msgs/msg/JointState"
+    assert current_type("feed_axis_sim/msg/PlantState") in typestore().types
+    pytest.importorskip("rclpy")
+    from feed_axis_sim.msg import PlantState
+    from feed_axis_sim.nodes.interfaces import message_class
+    assert message_class("feed_axis_msgs/msg/PlantState") is PlantState
