@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import re
 import typing
@@ -229,6 +230,13 @@ def _convert(name: str, tp: Any, v: Any, s: Spec) -> Any:
     raise TypeError(f"{name}: unsupported parameter type {tp!r}")
 
 
+@functools.cache
+def _layout(cls: type) -> tuple[dict[str, Any], dict[str, dataclasses.Field[Any]]]:
+    """The resolved type hints and the init fields of a parameter class (a class's own, so
+    read once: resolving string annotations costs more than validating the values)."""
+    return typing.get_type_hints(cls), {f.name: f for f in dataclasses.fields(cls) if f.init}
+
+
 def build(cls: type, mapping: Mapping[str, Any], prefix: str = "") -> Any:
     """Build the frozen dataclass ``cls`` from a nested mapping, validating every field.
 
@@ -236,8 +244,7 @@ def build(cls: type, mapping: Mapping[str, Any], prefix: str = "") -> Any:
     are refused. Cross-field rules live in the dataclass's ``__post_init__`` and raise
     :class:`ParameterError` themselves.
     """
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    hints, fields = _layout(cls)
     for key in mapping:
         if key not in fields:
             raise ParameterError(f"{prefix}{key}", "unknown parameter"

@@ -158,6 +158,11 @@ def _error_row(i: int, err: BaseException, t0: float) -> dict[str, Any]:
     return {"variant": i, "status": status, "error": text, "metrics": {}, "wall_s": time.perf_counter() - t0}
 
 
+def _ok_row(job: Job, i: int, metrics: Mapping[str, Any], t0: float) -> dict[str, Any]:
+    return {"variant": i, "status": "ok", "error": "", "metrics": select_metrics(metrics, job.metrics),
+            "wall_s": time.perf_counter() - t0}
+
+
 def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
@@ -171,8 +176,28 @@ def _run_one(job: Job, base_flat: Mapping[str, Any], i: int, values: Mapping[str
             metrics = flatten_result(studies.run(job.study or "", cfg))
     except Exception as err:  # noqa: BLE001 - a failed variant is a row, not a failed sweep
         return _error_row(i, err, t0)
-    return {"variant": i, "status": "ok", "error": "", "metrics": select_metrics(metrics, job.metrics),
-            "wall_s": time.perf_counter() - t0}
+    return _ok_row(job, i, metrics, t0)
+
+
+def _run_rows(job: Job, base_flat: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The batch runs of a chunk: the variants that share a plant (one
+    :func:`~feed_axis_sim.sweep.servo_rows.row_group_key`) as R rows of one compiled loop."""
+    from feed_axis_sim.sweep.servo_rows import row_group_key, servo_rows
+    groups: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    for v in job.variants:
+        groups.setdefault(row_group_key(v[1]), []).append(v)
+
+    def configure(values: Mapping[str, Any]) -> RunConfig:
+        return variant_config(base_flat, values, job.source)
+
+    def ok_row(i: int, cfg: RunConfig, m: Mapping[str, Any], t0: float) -> dict[str, Any]:
+        return _ok_row(job, i, flatten_run_metrics(m, cfg.ros.joint_names), t0)
+
+    out: dict[int, dict[str, Any]] = {}
+    for g in groups.values():
+        rows = servo_rows(g, configure, ok_row, _error_row, lambda i, v: _run_one(job, base_flat, i, v))
+        out.update({r["variant"]: r for r in rows})
+    return [out[i] for i, _ in job.variants]
 
 
 def _kv_rows(job: Job, base_flat: Mapping[str, Any], variants: Sequence[tuple[int, dict[str, Any]]]) -> list[dict[str, Any]]:
@@ -210,8 +235,12 @@ def run_chunk(job: Job) -> list[dict[str, Any]]:
             except ParameterError as err:
                 bad.append(_error_row(i, err, t0))
         return bad
-    rows = (_kv_rows(job, base_flat, job.variants) if job.kind == "kv"
-            else [_run_one(job, base_flat, i, v) for i, v in job.variants])
+    if job.kind == "kv":
+        rows = _kv_rows(job, base_flat, job.variants)
+    elif job.kind == "run":
+        rows = _run_rows(job, base_flat)
+    else:
+        rows = [_run_one(job, base_flat, i, v) for i, v in job.variants]
     for r in rows:
         r["chunk"] = job.variants[0][0]
     return rows
