@@ -1,21 +1,26 @@
 """Sweep throughput: variants per second on the local Dask cluster against a serial loop of the
-same variants in this process, the scheduling overhead per task, and the projected time of
-10^5 variants on N workers.
+same tasks in this process, per core, against the one-variant path; the kv sweep of Table 1
+(20 gains, full reference cycle) in wall time; the scheduling overhead per task and the
+projected time of 10^5 variants on N workers.
 
-    .venv/bin/python bench/sweep_throughput.py [--variants N] [--duration S] [--smoke]
+    .venv/bin/python bench/sweep_throughput.py [--variants N] [--duration S] [--workers W] [--smoke]
 
 Every line: ``name: value unit (baseline: value, ratio: r)``, the baseline measured in the
 same run. The variants are servo-axis batch runs (``sweep --run``) of the reference cycle cut
-to ``--duration`` simulated seconds, kv varied; both sides run the sweep's own task function
-(:func:`feed_axis_sim.sweep.tasks.run_chunk`) after one warm-up variant each (imports and
-numba's cached kernels), so the ratio is the engine's, not the start-up's; the serial loop
-runs before and after the cluster and its mean is the baseline.
+to ``--duration`` simulated seconds, kv varied. The cluster and the serial loop run the same
+tasks (the plan's chunks for the cluster's workers) through the sweep's task function
+(:func:`feed_axis_sim.sweep.tasks.run_chunk`: a chunk's variants as R rows of one compiled
+loop) after one warm-up variant each (imports and numba's cached kernels), so the ratio is
+the engine's, not the start-up's; the serial loop runs before and after the cluster and its
+mean is the baseline. ``one_variant_path`` is the task's one-variant run (``simulate`` and
+its metrics per variant, what a chunk ran before its rows were stepped together), serially.
+
+The machine is shared: the load average (``os.getloadavg``) is printed before and after.
 
 Projection (printed with its inputs): T(N, W) = T_start + ceil(N / c) t_task + N t_v / W, with
 t_v the serial time of one variant, t_task the scheduler's cost per task (measured with empty
 tasks; the scheduler is one process, so it does not shrink with W), c = 32 variants per task
-(the chunking at large N), T_start the cluster's start-up. It assumes W equal cores, one
-worker per core, and variants as long as these; it ignores stragglers (at most one chunk).
+(the chunking at large N), T_start the cluster's start-up.
 """
 from __future__ import annotations
 
@@ -24,13 +29,17 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 # as the workers run (distributed's pre-spawn environment) and as bench/run_all.py runs: one BLAS thread
 for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the per-core target of issue 27 for 0.5 s servo runs [variants/s]
+PER_CORE_TARGET = 100.0
+#: the cluster-over-serial target on two idle cores
+CLUSTER_TARGET = 1.8
 
 
 def line(name: str, value: float, unit: str, base: float, base_unit: str | None = None, note: str = "") -> None:
@@ -39,82 +48,126 @@ def line(name: str, value: float, unit: str, base: float, base_unit: str | None 
           flush=True)
 
 
+def load() -> str:
+    """The load average now (1, 5, 15 min)."""
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def _noop(x: int) -> int:
     return x
 
 
 def _warm() -> int:
-    import os
-
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sweep.tasks import Job, run_chunk
     cfg = load_run_config(ROOT / "config" / "servo_axis.yaml")
-    run_chunk(Job("run", None, {**cfg.sections, "duration": 0.002}, cfg.source, ((0, {}),)))
+    run_chunk(Job("run", None, {**cfg.sections, "duration": 0.002}, cfg.source, ((0, {}), (1, {}))))
+    import feed_axis_sim.analysis.servo_studies  # noqa: F401 - the kv sweep's module
     return os.getpid()
+
+
+def _timed(fn: Callable[[], Any]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _serial(jobs: list[Any]) -> None:
+    """The tasks one after the other in this process."""
+    from feed_axis_sim.sweep.tasks import run_chunk
+    for job in jobs:
+        for r in run_chunk(job):
+            assert r["status"] == "ok", r["error"]
+
+
+def _one_by_one(jobs: list[Any]) -> None:
+    """Every variant through the task's one-variant path (its own simulate and metrics)."""
+    from feed_axis_sim.params import flatten
+    from feed_axis_sim.sweep.tasks import _run_one
+    for job in jobs:
+        base = flatten(job.sections)
+        for i, v in job.variants:
+            r = _run_one(job, base, i, v)
+            assert r["status"] == "ok", r["error"]
+
+
+def _cluster(eng: Any, jobs: list[Any]) -> None:
+    from feed_axis_sim.sweep.tasks import run_chunk
+    rows: list[Any] = []
+    eng.map(run_chunk, jobs, lambda job, rr: rows.extend(rr), lambda job, err: rows.append(err))
+    n = sum(len(j.variants) for j in jobs)
+    assert len(rows) == n and all(isinstance(r, dict) and r["status"] == "ok" for r in rows), rows[:2]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", type=int, default=48)
+    ap.add_argument("--variants", type=int, default=96)
     ap.add_argument("--duration", type=float, default=0.5, help="simulated seconds per variant")
     ap.add_argument("--workers", type=int, help="local cluster size (default: one per core)")
     ap.add_argument("--smoke", action="store_true", help="a brief run that checks the script works")
     a = ap.parse_args()
     if a.smoke:
         a.variants, a.duration = 4, 0.05
+    from feed_axis_sim.analysis.servo_cost import TABLE1_KV_PER_MIN
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sweep.engine import Engine, default_workers
     from feed_axis_sim.sweep.plan import MAX_CHUNK, SweepPlan
-    from feed_axis_sim.sweep.tasks import run_chunk
-    cfg = load_run_config(ROOT / "config" / "servo_axis.yaml")
-    cfg = cfg.with_overrides(duration=a.duration)
+    print(f"# {load()} (start)", flush=True)
+    base = load_run_config(ROOT / "config" / "servo_axis.yaml")
+    cfg = base.with_overrides(duration=a.duration)
     kvs = ",".join(str(1000 + 50 * i) for i in range(a.variants))
     plan = SweepPlan.make(cfg, None, [f"controller.kv_per_min={kvs}"], [], None, None)
     variants = plan.variants()
-
-    def serial_loop() -> float:
-        """The same task function, one variant per call, in this process [s]."""
-        t0 = time.perf_counter()
-        for job in plan.jobs(variants, 1):
-            for r in run_chunk(job):
-                assert r["status"] == "ok", r["error"]
-        return time.perf_counter() - t0
+    workers = a.workers or default_workers()
+    jobs = plan.jobs(variants, workers)
+    # Table 1's kv sweep on the full reference cycle: the study's R-row task (sweep --study
+    # servo-kv-sweep) and the batch runs (sweep --run), against its 20 one-variant runs
+    table1 = TABLE1_KV_PER_MIN[:3] if a.smoke else TABLE1_KV_PER_MIN
+    full = base.with_overrides(duration=0.05) if a.smoke else base
+    kv_grid = [f"controller.kv_per_min={','.join(str(k) for k in table1)}"]
+    kv_study = SweepPlan.make(full, "servo-kv-sweep", kv_grid, [], None, None)
+    kv_run = SweepPlan.make(full, None, kv_grid, [], None, None)
 
     _warm()
-    serial_before = serial_loop()
-
-    workers = a.workers or default_workers()
+    serial_before = _timed(lambda: _serial(jobs))
+    one_by_one = _timed(lambda: _one_by_one(jobs))
     t0 = time.perf_counter()
     with Engine(None, workers) as eng:
         t_start = time.perf_counter() - t0
         eng.client.run(_warm)
-        jobs = plan.jobs(variants, workers)
-        rows: list[Any] = []
-        t0 = time.perf_counter()
-        eng.map(run_chunk, jobs, lambda job, rr: rows.extend(rr), lambda job, err: rows.append(err))
-        dask_s = time.perf_counter() - t0
-        assert len(rows) == len(variants) and all(r["status"] == "ok" for r in rows)
-        # scheduling overhead: empty tasks, one at a time through the same map
+        dask_s = _timed(lambda: _cluster(eng, jobs))
+        kv_study_s = _timed(lambda: _cluster(eng, kv_study.jobs(kv_study.variants(), workers)))
+        kv_run_s = _timed(lambda: _cluster(eng, kv_run.jobs(kv_run.variants(), workers)))
         m = 40 if a.smoke else 400
-        t0 = time.perf_counter()
-        eng.map(_noop, list(range(m)), lambda job, r: None, lambda job, err: None)
-        t_task = (time.perf_counter() - t0) / m
-    serial = 0.5 * (serial_before + serial_loop())     # before and after: the machine's load drifts
-    t_v = serial / len(variants)
-    print(f"# {len(variants)} servo-axis batch runs of {a.duration:g} s simulated, {len(jobs)} tasks, "
-          f"{workers} workers x 1 thread; serial {t_v * 1e3:.1f} ms per variant", flush=True)
-    line("sweep_variants_per_s_local_cluster", len(variants) / dask_s, "variants/s", len(variants) / serial,
-         note=f"  [serial loop in one process; {workers} workers]")
-    line("sweep_variants_per_s_per_core", len(variants) / dask_s / workers, "variants/s", 100.0,
+        t_task = _timed(lambda: eng.map(_noop, list(range(m)), lambda job, r: None, lambda job, err: None)) / m
+    serial = 0.5 * (serial_before + _timed(lambda: _serial(jobs)))     # before and after: the load drifts
+    kv_one_s = _timed(lambda: _one_by_one(kv_run.jobs(kv_run.variants(), 1)))
+    n, t_v = len(variants), serial / len(variants)
+    print(f"# {n} servo-axis batch runs of {a.duration:g} s simulated in {len(jobs)} tasks of up to "
+          f"{max(len(j.variants) for j in jobs)}, {workers} workers x 1 thread; serial {t_v * 1e3:.2f} ms "
+          f"per variant; {load()} (end)", flush=True)
+    line("sweep_variants_per_s_local_cluster", n / dask_s, "variants/s", n / serial,
+         note=f"  [the same tasks serially in one process; {workers} workers; target ratio >= {CLUSTER_TARGET:g} "
+         "on two idle cores]")
+    line("sweep_variants_per_s_per_core", n / dask_s / workers, "variants/s", PER_CORE_TARGET,
          note=f"  [{a.duration:g} s servo runs (1 kHz), the cluster's rate over its {workers} workers; "
-         "baseline: the 100 variants/s per core target]")
+         f"baseline: the {PER_CORE_TARGET:g} variants/s per core target]")
+    line("sweep_variants_per_s_serial", n / serial, "variants/s", n / one_by_one,
+         note="  [one process, a chunk's variants as R rows of one loop; baseline: each variant its own "
+         "simulate and metrics (the one-variant path)]")
+    k = len(table1)
+    line("sweep_kv_table1_wall", kv_study_s, "s", kv_one_s,
+         note=f"  [{k} gains of Table 1, full reference cycle: sweep --study servo-kv-sweep on the cluster "
+         f"(one R-row task); baseline: the {k} batch runs one by one in one process]")
+    line("sweep_kv_table1_run_wall", kv_run_s, "s", kv_one_s,
+         note=f"  [the same {k} gains as sweep --run on the cluster ({len(kv_run.jobs(kv_run.variants(), workers))} "
+         "R-row tasks, batch-run metrics); baseline: as above]")
     line("sweep_task_overhead", t_task * 1e3, "ms/task", t_v * 1e3, "ms/variant",
          note="  [empty tasks through the engine; baseline: one variant's run]")
     line("sweep_cluster_start", t_start, "s", t_v, "s/variant", note="  [LocalCluster up, before the workers' warm-up]")
-    n = 100_000
     for w in (2, 8, 32, 128):
-        proj = t_start + math.ceil(n / MAX_CHUNK) * t_task + n * t_v / w
-        line(f"sweep_projected_1e5_variants_{w}_workers", proj / 3600.0, "h", n * t_v / 3600.0, "h serial",
+        proj = t_start + math.ceil(100_000 / MAX_CHUNK) * t_task + 100_000 * t_v / w
+        line(f"sweep_projected_1e5_variants_{w}_workers", proj / 3600.0, "h", 100_000 * t_v / 3600.0, "h serial",
              note=f"  [T_start + ceil(N/{MAX_CHUNK}) t_task + N t_v / W]")
 
 

@@ -51,7 +51,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> None:
     sp.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT "
                     "(default: a local cluster on 127.0.0.1)")
     sp.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")
-    sp.add_argument("--chunk", type=int, help="variants per task (default: about 4 tasks per worker, at most 32)")
+    sp.add_argument("--chunk", type=int, help="variants per task (default: about 2 tasks per worker, at most 64)")
     sp.add_argument("--no-plots", action="store_true", help="write no plots")
     sp.add_argument("--json", action="store_true", help="one JSON object on stdout (the summary), no progress")
     sp.add_argument("--set", action="append", metavar="NAME=VALUE",

@@ -2,7 +2,8 @@
 
 * ``Engine(None, workers)``: a ``LocalCluster`` on 127.0.0.1 with ``workers`` processes of one
   thread each (default: one per core this process may run on); the plants' stepping holds the
-  GIL, so processes, not threads, scale. Every server of it (scheduler, workers, nannies and
+  GIL, so processes, not threads, scale. Its scheduler queues no task (worker saturation inf):
+  each worker holds its next chunks, and an idle one steals from a busy one. Every server of it (scheduler, workers, nannies and
   their HTTP endpoints) listens on 127.0.0.1 only, on ports of the system's choosing. Its
   workers ignore SIGINT (a terminal's Ctrl-C reaches them too): the command's process stops
   the sweep and closes the cluster. Closed with the engine.
@@ -18,6 +19,7 @@ whose worker dies is rescheduled by the scheduler on another worker (up to its
 from __future__ import annotations
 
 import logging
+import math
 import os
 import uuid
 from dataclasses import dataclass
@@ -83,11 +85,16 @@ class Engine:
         for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler"):
             logging.getLogger(name).setLevel(logging.ERROR)
         if self.scheduler is None:
-            # distributed's constructors and as_completed carry no annotations (the package is py.typed)
-            self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
-                n_workers=self.n_workers or default_workers(), threads_per_worker=1, processes=True,
-                host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
-                worker_dashboard_address=None, silence_logs=logging.ERROR, preload=[_IGNORE_SIGINT])
+            import dask
+            # the scheduler (in this process) sends every task to a worker at once: a worker's next
+            # chunk waits there, not for the round trip of the last one's result (the scheduler's
+            # default holds tasks back at 1.1 per thread); idle workers steal from busy ones
+            with dask.config.set({"distributed.scheduler.worker-saturation": math.inf}):
+                # distributed's constructors and as_completed carry no annotations (the package is py.typed)
+                self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
+                    n_workers=self.n_workers or default_workers(), threads_per_worker=1, processes=True,
+                    host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
+                    worker_dashboard_address=None, silence_logs=logging.ERROR, preload=[_IGNORE_SIGINT])
             self.client = Client(self.cluster)  # type: ignore[no-untyped-call]
         else:
             try:

@@ -29,12 +29,14 @@ from feed_axis_sim.sweep.tasks import KV_PARAMETER, Job, run_metric_names
 
 __all__ = ["SweepPlan", "MAX_CHUNK", "KV_ROWS", "chunk_size", "study_machine", "refusal"]
 
-#: at most this many variants per task (a killed worker loses at most one chunk of work)
-MAX_CHUNK = 32
+#: at most this many variants per task (a killed worker loses at most one chunk of work; a
+#: chunk of servo batch runs that share a plant steps as that many rows of one loop)
+MAX_CHUNK = 64
 #: at most this many kv rows per vectorised task
 KV_ROWS = 64
-#: tasks per worker the chunking aims at (load balance against the last straggler)
-TASKS_PER_WORKER = 4
+#: tasks per worker the chunking aims at: load balance against the last straggler, against the
+#: scheduler's cost per task (1 ms on an idle core, tens of ms on a loaded machine: bench/sweep_throughput.py)
+TASKS_PER_WORKER = 2
 
 
 def study_machine(study: str) -> str | None:

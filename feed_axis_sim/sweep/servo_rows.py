@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from feed_axis_sim.params import RunConfig
 
 if TYPE_CHECKING:
     from feed_axis_sim.models.ballscrew_axis import BallScrewAxis
+    from feed_axis_sim.sim.machine import LoopBatch
     from feed_axis_sim.sim.servo_axis import ServoAxisMachine
     from feed_axis_sim.sim.servo_loop import ServoLoopResult
 
@@ -203,4 +204,6 @@ def _metrics(m: _Member, res: ServoLoopResult, plant: BallScrewAxis) -> dict[str
     batch = ServoBatch(m.machine.name, m.samples, res, res.ticks, rates.divider(rates.setpoint_hz),
                        rates.divider(rates.monitor_hz), rates.control_hz, plant.h_screw, pp.plant.motor.k_T,
                        pp.monitor.tolerance, plant.p.position_feedback != "linear_scale")
-    return batch_metrics(BatchResult(m.machine.name, res.ticks, 0.0, {t: [] for t in TOPICS}, batch), m.cfg)
+    # a ServoBatch is the servo axis's LoopBatch (its error a DivergenceError, the protocol's an Exception)
+    run = BatchResult(m.machine.name, res.ticks, 0.0, {t: [] for t in TOPICS}, cast("LoopBatch", batch))
+    return batch_metrics(run, m.cfg)

@@ -94,7 +94,7 @@ def test_the_cli_refuses_a_bad_value_with_exit_2_and_one_line(capsys, tmp_path):
 
 
 def test_chunks_and_kv_groups(cfg):
-    assert chunk_size(10, 2) == 2 and chunk_size(100000, 2) == 32 and chunk_size(1, 8) == 1
+    assert chunk_size(10, 2) == 3 and chunk_size(100000, 2) == 64 and chunk_size(1, 8) == 1
     p = SweepPlan.make(cfg, "servo-kv-sweep", ["plant.screw.m_S=100,150", "controller.kv_per_min=1000:3000:500"],
                        [], None, None)
     assert p.kind == "kv"
