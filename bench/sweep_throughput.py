@@ -15,7 +15,10 @@ the engine's, not the start-up's; the serial loop runs before and after the clus
 mean is the baseline. ``one_variant_path`` is the task's one-variant run (``simulate`` and
 its metrics per variant, what a chunk ran before its rows were stepped together), serially.
 
-The machine is shared: the load average (``os.getloadavg``) is printed before and after.
+The machine is shared: the load average (``os.getloadavg``) is printed before and after, and
+the rates per CPU second (the processes' own CPU time: the workers', the scheduler's in this
+process, the serial loop's) stand beside the wall-time ones: on a loaded machine a process gets
+a share of a core, and the wall-time ratio then measures the share, not the engine.
 
 Projection (printed with its inputs): T(N, W) = T_start + ceil(N / c) t_task + N t_v / W, with
 t_v the serial time of one variant, t_task the scheduler's cost per task (measured with empty
@@ -53,6 +56,19 @@ def load() -> str:
     return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
+#: why the cluster's wall-time ratio follows the machine's load where the kernel groups by session
+AUTOGROUP = ("sched_autogroup is on: the kernel shares the cores between sessions first, so the cluster's "
+             "workers split this session's share as the serial loop has it alone")
+
+
+def _autogroup() -> bool:
+    """The kernel shares CPU time between sessions (autogroups) before processes."""
+    try:
+        return Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1"
+    except OSError:
+        return False
+
+
 def _noop(x: int) -> int:
     return x
 
@@ -70,6 +86,18 @@ def _timed(fn: Callable[[], Any]) -> float:
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
+
+
+def _timed_cpu(fn: Callable[[], Any]) -> tuple[float, float]:
+    """Wall time and this process's CPU time (all its threads) of ``fn()`` [s]."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def _worker_cpu(eng: Any) -> float:
+    """The CPU time of the cluster's worker processes so far [s]."""
+    return float(sum(eng.client.run(time.process_time).values()))
 
 
 def _serial(jobs: list[Any]) -> None:
@@ -129,18 +157,23 @@ def main() -> None:
     kv_run = SweepPlan.make(full, None, kv_grid, [], None, None)
 
     _warm()
-    serial_before = _timed(lambda: _serial(jobs))
-    one_by_one = _timed(lambda: _one_by_one(jobs))
+    serial_before, cpu_before = _timed_cpu(lambda: _serial(jobs))
+    one_by_one, one_cpu = _timed_cpu(lambda: _one_by_one(jobs))
     t0 = time.perf_counter()
     with Engine(None, workers) as eng:
         t_start = time.perf_counter() - t0
         eng.client.run(_warm)
-        dask_s = _timed(lambda: _cluster(eng, jobs))
+        w0 = _worker_cpu(eng)
+        dask_s, main_cpu = _timed_cpu(lambda: _cluster(eng, jobs))
+        worker_cpu = _worker_cpu(eng) - w0
+        cluster_cpu = worker_cpu + main_cpu      # the workers' and the scheduler's (this process)
         kv_study_s = _timed(lambda: _cluster(eng, kv_study.jobs(kv_study.variants(), workers)))
         kv_run_s = _timed(lambda: _cluster(eng, kv_run.jobs(kv_run.variants(), workers)))
         m = 40 if a.smoke else 400
         t_task = _timed(lambda: eng.map(_noop, list(range(m)), lambda job, r: None, lambda job, err: None)) / m
-    serial = 0.5 * (serial_before + _timed(lambda: _serial(jobs)))     # before and after: the load drifts
+    serial_after, cpu_after = _timed_cpu(lambda: _serial(jobs))
+    serial = 0.5 * (serial_before + serial_after)     # before and after: the load drifts
+    serial_cpu = 0.5 * (cpu_before + cpu_after)
     kv_one_s = _timed(lambda: _one_by_one(kv_run.jobs(kv_run.variants(), 1)))
     n, t_v = len(variants), serial / len(variants)
     print(f"# {n} servo-axis batch runs of {a.duration:g} s simulated in {len(jobs)} tasks of up to "
@@ -152,9 +185,16 @@ def main() -> None:
     line("sweep_variants_per_s_per_core", n / dask_s / workers, "variants/s", PER_CORE_TARGET,
          note=f"  [{a.duration:g} s servo runs (1 kHz), the cluster's rate over its {workers} workers; "
          f"baseline: the {PER_CORE_TARGET:g} variants/s per core target]")
+    line("sweep_variants_per_cpu_s_cluster", n / cluster_cpu, "variants/s", n / serial_cpu,
+         note=f"  [per CPU second: the workers' CPU time ({worker_cpu:.3g} s) and the scheduler's (this "
+         f"process's, {main_cpu:.3g} s) during the cluster's run; baseline: the serial loop's CPU time "
+         f"({n / serial:.3g} variants/s of wall time: this process had {serial_cpu / serial:.2f} of a core); "
+         f"on {workers} idle cores the cluster would run {workers * serial_cpu / cluster_cpu:.3g}x the serial "
+         f"loop{'; ' + AUTOGROUP if _autogroup() else ''}]")
     line("sweep_variants_per_s_serial", n / serial, "variants/s", n / one_by_one,
          note="  [one process, a chunk's variants as R rows of one loop; baseline: each variant its own "
-         "simulate and metrics (the one-variant path)]")
+         f"simulate and metrics (the one-variant path); per CPU second {n / serial_cpu:.3g} against "
+         f"{n / one_cpu:.3g}]")
     k = len(table1)
     line("sweep_kv_table1_wall", kv_study_s, "s", kv_one_s,
          note=f"  [{k} gains of Table 1, full reference cycle: sweep --study servo-kv-sweep on the cluster "
