@@ -70,3 +70,36 @@ def test_a_stepper_chunk_runs_variant_by_variant():
     rows = run_chunk(job)
     assert [r["status"] for r in rows] == ["ok", "ok"]
     _assert_rows_equal(rows, [_run_one(job, flat, i, v) for i, v in job.variants])
+
+
+def test_a_row_that_diverges_among_rows_runs_again_alone_and_the_others_without_it(monkeypatch):
+    """Gains inside the amplifier's current limit keep the loop bounded, so the divergence of
+    one row (variant 2) is injected where the loop reports it: at the end of its call, the
+    row named as the loop names it."""
+    import dataclasses
+
+    from feed_axis_sim.models.base import DivergenceError
+    from feed_axis_sim.sweep import servo_rows
+    real = servo_rows._loop
+    calls: list[list[int]] = []
+
+    def loop(group):
+        calls.append([m.index for m in group])
+        res = real(group)
+        pos = [m.index for m in group].index(2) if any(m.index == 2 for m in group) else None
+        if pos is None:
+            return res
+        where = f" (row {pos})" if len(group) > 1 else ""
+        return dataclasses.replace(res, error=DivergenceError(f"servo axis{where} diverged at motor speed 1e+05"))
+
+    monkeypatch.setattr(servo_rows, "_loop", loop)
+    sections, source = _base()
+    variants = tuple((i, {"controller.kv_per_min": 1000.0 + 500.0 * i}) for i in range(5))
+    job = Job("run", None, sections, source, variants)
+    rows = run_chunk(job)
+    assert calls == [[0, 1, 2, 3, 4], [2], [0, 1, 3, 4]]
+    assert [r["status"] for r in rows] == ["ok", "ok", "diverged", "ok", "ok"]
+    assert rows[2]["error"] == "servo axis diverged at motor speed 1e+05"
+    monkeypatch.setattr(servo_rows, "_loop", real)
+    ref = [_run_one(job, flatten(sections), i, v) for i, v in variants if i != 2]
+    _assert_rows_equal([r for r in rows if r["variant"] != 2], ref)
