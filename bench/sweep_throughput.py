@@ -10,8 +10,8 @@ same run. The variants are servo-axis batch runs (``sweep --run``) of the refere
 to ``--duration`` simulated seconds, kv varied. The cluster and the serial loop run the same
 tasks (the plan's chunks for the cluster's workers) through the sweep's task function
 (:func:`feed_axis_sim.sweep.tasks.run_chunk`: a chunk's variants as R rows of one compiled
-loop) after one warm-up variant each (imports and numba's cached kernels), so the ratio is
-the engine's, not the start-up's; the serial loop runs before and after the cluster and its
+loop) after a warm-up each (imports, numba's cached kernels, the node matrices of the plant
+over the reference cycle), so the ratio is the engine's, not the start-up's; the serial loop runs before and after the cluster and its
 mean is the baseline. ``one_variant_path`` is the task's one-variant run (``simulate`` and
 its metrics per variant, what a chunk ran before its rows were stepped together), serially.
 
@@ -74,11 +74,14 @@ def _noop(x: int) -> int:
 
 
 def _warm() -> int:
+    """Imports, numba's cached kernels and the plant's node matrices over the whole reference
+    cycle (a worker computes them once per plant; this process and each worker alike)."""
+    from feed_axis_sim.analysis.servo_studies import kv_sweep, servo_machine
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sweep.tasks import Job, run_chunk
     cfg = load_run_config(ROOT / "config" / "servo_axis.yaml")
-    run_chunk(Job("run", None, {**cfg.sections, "duration": 0.002}, cfg.source, ((0, {}), (1, {}))))
-    import feed_axis_sim.analysis.servo_studies  # noqa: F401 - the kv sweep's module
+    run_chunk(Job("run", None, cfg.sections, cfg.source, ((0, {}), (1, {}))))
+    kv_sweep(servo_machine(cfg), [1000.0, 2000.0])
     return os.getpid()
 
 

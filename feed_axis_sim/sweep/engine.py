@@ -3,7 +3,8 @@
 * ``Engine(None, workers)``: a ``LocalCluster`` on 127.0.0.1 with ``workers`` processes of one
   thread each (default: one per core this process may run on); the plants' stepping holds the
   GIL, so processes, not threads, scale. Its scheduler queues no task (worker saturation inf):
-  each worker holds its next chunks, and an idle one steals from a busy one. Every server of it (scheduler, workers, nannies and
+  each worker holds its next chunks, and an idle one steals from a busy one; its workers run
+  no statistical profiler (Dask's, sampling every task's stack every 10 ms). Every server of it (scheduler, workers, nannies and
   their HTTP endpoints) listens on 127.0.0.1 only, on ports of the system's choosing. Its
   workers ignore SIGINT (a terminal's Ctrl-C reaches them too): the command's process stops
   the sweep and closes the cluster. Closed with the engine.
@@ -88,8 +89,10 @@ class Engine:
             import dask
             # the scheduler (in this process) sends every task to a worker at once: a worker's next
             # chunk waits there, not for the round trip of the last one's result (the scheduler's
-            # default holds tasks back at 1.1 per thread); idle workers steal from busy ones
-            with dask.config.set({"distributed.scheduler.worker-saturation": math.inf}):
+            # default holds tasks back at 1.1 per thread); idle workers steal from busy ones. The
+            # workers (which take the config from their nanny) sample no profile of their tasks
+            with dask.config.set({"distributed.scheduler.worker-saturation": math.inf,
+                                  "distributed.worker.profile.enabled": False}):
                 # distributed's constructors and as_completed carry no annotations (the package is py.typed)
                 self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
                     n_workers=self.n_workers or default_workers(), threads_per_worker=1, processes=True,
