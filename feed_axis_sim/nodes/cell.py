@@ -25,7 +25,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from feed_axis_sim.control.trajectory import (MoveLimits, SetpointMux, TrajectoryError, joint_index, plan_trajectory,
+from feed_axis_sim.control.setpoint_mux import SetpointMux
+from feed_axis_sim.control.trajectory import (MoveLimits, TrajectoryError, joint_index, plan_trajectory,
                                               validate_move_goal)
 from feed_axis_sim.basics.records import SetpointSample, StatusSample
 from feed_axis_sim.sim.runtime.alarm import drive_state_of

@@ -9,7 +9,7 @@ and the cell interfaces (docs/ros_cell.md):
 ``joint_trajectory`` (trajectory_msgs/JointTrajectory), the ``move_axes`` action
 (feed_axis_sim/action/MoveAxes), a ros2_control command stream (sensor_msgs/JointState on
 ``command_topic``, default ``joint_commands``) and the ``run_control`` service
-(feed_axis_sim/srv/RunControl); :class:`feed_axis_sim.control.trajectory.SetpointMux`
+(feed_axis_sim/srv/RunControl); :class:`feed_axis_sim.control.setpoint_mux.SetpointMux`
 decides which drives the stream. In lockstep none of them exists: the stream is the
 configured cycle, the same as the batch run's.
 """

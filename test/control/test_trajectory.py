@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.control.profiles import Cycle, CycleParams
+from feed_axis_sim.control.setpoint_mux import SetpointMux
 from feed_axis_sim.control.trajectory import (CommandFollower, HermiteTrajectory, LinearMove, MoveLimits,
-                                              SetpointMux, TrajectoryError, plan_trajectory)
+                                              TrajectoryError, plan_trajectory)
 
 LIM = MoveLimits((0.0,), (0.8,), 0.6, 4.0, 200.0, "jerk_limited")
 Z = (np.array([0.4]), np.zeros(1), np.zeros(1))
