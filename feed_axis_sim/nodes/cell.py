@@ -29,6 +29,7 @@ from feed_axis_sim.control.setpoint_mux import SetpointMux
 from feed_axis_sim.control.trajectory import (MoveLimits, TrajectoryError, joint_index, plan_trajectory,
                                               validate_move_goal)
 from feed_axis_sim.basics.records import SetpointSample, StatusSample
+from feed_axis_sim.sim.machine import CycleSetpoints
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
 from feed_axis_sim.typing import FloatArray
 from feed_axis_sim.basics.timebase import period_ns, seconds, stamp_of, to_ns
@@ -142,9 +143,8 @@ class CellInterfaces:
         self.tolerance = float(node.suite["position_tolerance"])
         self.settle_timeout = float(node.suite["settle_timeout"])
         lim = machine_limits(node.machine, len(self.axes))
-        cycle = getattr(node.stage, "cycle", None)
-        self.mux = SetpointMux(self._cycle_at, np.array(s0.position), lim,
-                               cycle.moves() if cycle is not None else None, np.array(s0.position))
+        moves = node.stage.cycle.moves() if isinstance(node.stage, CycleSetpoints) else None
+        self.mux = SetpointMux(self._cycle_at, np.array(s0.position), lim, moves, np.array(s0.position))
         self.goal: _Goal | None = None
         self.state: tuple[int, FloatArray] | None = None      # latest (stamp_ns, axis_position)
         self.fe = np.zeros(len(self.axes))

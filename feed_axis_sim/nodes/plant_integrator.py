@@ -40,6 +40,7 @@ from feed_axis_sim.sim.runtime.pacing import PeriodsDue
 from feed_axis_sim.sim.runtime.slot import CommandSlots
 from feed_axis_sim.basics.timebase import period_ns, seconds, split_ns
 from feed_axis_sim.sim.inputs import InputCheck, SequenceCheck
+from feed_axis_sim.sim.machine import RealtimeWarmUp
 from feed_axis_sim.basics.records import CommandSample, StateSample, StatusSample
 
 
@@ -98,7 +99,7 @@ class PlantIntegrator(SuiteNode):
         self.announce_ready_when([(self.pub_state, "state")], [self.sub_cmd])
         self.watch_lockstep_progress("command from axis_controller")
         self.stage.warm_up()        # start-up work, not the first period's (lockstep or realtime)
-        if self.mode == "realtime" and hasattr(self.machine, "warm_up_realtime"):
+        if self.mode == "realtime" and isinstance(self.machine, RealtimeWarmUp):
             self.machine.warm_up_realtime()     # the gantry's bins along its move, before the handshake
 
     def on_ready(self) -> None:

@@ -14,6 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.nodes import stop
+from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.params import ParameterError
 
 __all__ = ["NODE_TEARDOWN_S", "STOP_GRACE_S", "run_node", "run_nodes"]
@@ -52,7 +53,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         for factory in factories:
             nodes.append(factory())
         # the container's own node has no run
-        suite: list[Any] = [n for n in nodes if hasattr(n, "finished")]
+        suite = [n for n in nodes if isinstance(n, SuiteNode)]
         executor = _executor()
         for n in nodes:
             executor.add_node(n)
@@ -81,9 +82,8 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         code = exit_codes.OK
     finally:
         for n in nodes:
-            close = getattr(n, "close_outputs", None)
-            if close is not None:
-                close()
+            if isinstance(n, SuiteNode):
+                n.close_outputs()
         if report is not None:
             report(code)
         # Fast DDS can busy-spin for minutes deleting the participant while a discovery

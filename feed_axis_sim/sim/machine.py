@@ -23,7 +23,7 @@ from feed_axis_sim.params import RunConfig
 from feed_axis_sim.sim.stages import DriveVelocityLoops
 
 __all__ = ["Machine", "SetpointStage", "ControllerStage", "PlantStageLike", "MonitorStage", "LoopBatch",
-           "TunableController", "LimitedController", "ResettableController"]
+           "TunableController", "LimitedController", "ResettableController", "CycleSetpoints", "RealtimeWarmUp"]
 
 
 class SetpointStage(Protocol):
@@ -31,6 +31,20 @@ class SetpointStage(Protocol):
 
     def sample(self, j: int) -> Any:
         """The setpoint record of setpoint tick j (SetpointSample or PulseTrainSample)."""
+
+
+class CycleMoves(Protocol):
+    """A configured cycle's moves."""
+
+    def moves(self) -> list[tuple[float, float, float, float]]:
+        """(start [s], duration [s], from [m], to [m]) of every move of the cycle."""
+
+
+@runtime_checkable
+class CycleSetpoints(Protocol):
+    """A setpoint stage that plays a configured cycle of moves (a cell resumes it after a stop)."""
+
+    cycle: CycleMoves
 
 
 class ControllerStage(Protocol):
@@ -122,6 +136,15 @@ class LoopBatch(Protocol):
 
     def columns(self) -> dict[str, dict[str, Any]]:
         """topic -> ``stamps``, ``first`` record and ``cols`` (the analysed fields as columns)."""
+
+
+@runtime_checkable
+class RealtimeWarmUp(Protocol):
+    """A machine with start-up work of its own before a realtime run (the gantry's modal bins
+    along its move), beyond its stages' ``warm_up``."""
+
+    def warm_up_realtime(self) -> None:
+        """Do it, before the run's clock starts."""
 
 
 class Machine(Protocol):
