@@ -200,7 +200,8 @@ def main() -> None:
          f"{n / one_cpu:.3g}]")
     k = len(table1)
     line("sweep_kv_table1_wall", kv_study_s, "s", kv_one_s,
-         note=f"  [{k} gains of Table 1, full reference cycle: sweep --study servo-kv-sweep on the cluster "
+         note=f"  [{k} gains of Table 1, {'0.05 s of the' if a.smoke else 'the full'} reference cycle: "
+         "sweep --study servo-kv-sweep on the cluster "
          f"(one R-row task); baseline: the {k} batch runs one by one in one process]")
     line("sweep_kv_table1_run_wall", kv_run_s, "s", kv_one_s,
          note=f"  [the same {k} gains as sweep --run on the cluster ({len(kv_run.jobs(kv_run.variants(), workers))} "
