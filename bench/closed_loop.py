@@ -93,7 +93,7 @@ def bench_closed_loop(name: str, smoke: bool, repeat: int) -> None:
     compiled = ref.batch is not None
     line(f"batch_closed_loop_{name}", t_loop / N * 1e6, "us/tick", t_plant / N * 1e6,
          note=f"  [{N} ticks, {rates.plant_substeps} plant steps each; "
-         f"{'compiled loop (sim/servo_loop)' if compiled else 'stages tick by tick (no compiled loop yet)'}; "
+         f"{'compiled loop (sim/' + name.split('_')[0] + '_loop)' if compiled else 'stages tick by tick (no compiled loop yet)'}; "
          "baseline: the plant's own integrator over the same plant steps in one call; the plant stage's "
          f"advance per tick (commands replayed) costs {t_stage / N * 1e6:.3g} us/tick; target ratio <= 2]")
 

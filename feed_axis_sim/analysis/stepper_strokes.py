@@ -2,7 +2,8 @@
 identification of the values the paper leaves out (Table 3 is a copy of Table 2).
 
 * :func:`simulate_stroke`: one pulse train through driver + refined plant (or the
-  conventional model), sampled at 0.1 ms.
+  conventional model), sampled at 0.1 ms; :func:`simulate_strokes`: several strokes of the
+  refined plant, one row each of the batch's compiled closed loop.
 * :func:`stepper_strokes`: strokes 10, 20, 50, 100 µm at 200 Hz, both models; returns a
   frozen :class:`StrokeStudy` with ``rows`` (one dict per model and stroke) and the series.
 * :func:`velocity_features`: v_max, v_min, peak/trough sets, mean velocity of a record.
@@ -22,16 +23,16 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
-from feed_axis_sim.control.stepper_driver import (PulseTrain, StepperDriver, StepperDriverParams,
-                                                   ideal_position)
+from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriverParams, ideal_position
 from feed_axis_sim.models.stepper_conventional import ConventionalStage
 from feed_axis_sim.models.stepper_stage import (TABLE_POSITION, TABLE_VELOCITY, StepperStage, StepperStageParams)
 from feed_axis_sim.params import load_parameter_file
-from feed_axis_sim.typing import FloatArray
+from feed_axis_sim.sim.stepper_loop import StepperLoop
+from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = [
     "PAPER_TARGETS", "StrokeSeries", "StrokeStudy", "IdentificationResult",
-    "simulate_stroke", "velocity_features", "peak_trough_sets", "stepper_strokes", "identify_unknowns",
+    "simulate_stroke", "simulate_strokes", "velocity_features", "peak_trough_sets", "stepper_strokes", "identify_unknowns",
     "plot_stepper_strokes", "load_stepper_config", "IDENTIFIED_START", "IDENTIFIED_BOUNDS",
 ]
 
@@ -119,40 +120,70 @@ def simulate_stroke(stroke_um: float, params: StepperStageParams | None = None,
     settle : float
         Simulated time after the last pulse [s].
     model : "refined" or "conventional"
+        The refined plant runs in the batch's compiled closed loop
+        (:class:`~feed_axis_sim.sim.stepper_loop.StepperLoop`, :func:`simulate_strokes`).
     """
+    if model == "refined":
+        return simulate_strokes([stroke_um], params, driver, frequency=frequency, dt=dt, settle=settle,
+                                direction=direction)[0]
+    if model != "conventional":
+        raise ValueError(f"model must be 'refined' or 'conventional', got {model!r}")
     params = params if params is not None else StepperStageParams()
     driver = driver if driver is not None else StepperDriverParams()
+    train, t, counts = _pulses(stroke_um, params, driver, frequency, dt, settle, direction)
+    n = t.size
+    xs, vs = np.empty(n), np.empty(n)
+    plant_c = ConventionalStage(params)
+    x = plant_c.initial_state()
+    stroke = direction * train.count * (params.step_length / driver.microsteps)
+    for k in range(n):
+        xs[k], vs[k] = x[0], x[1]
+        T = plant_c.open_loop_torque(t[k], stroke, train.duration)
+        x = plant_c.step(x, np.array([T]), dt)
+    return StrokeSeries(model, float(stroke_um), t, xs, vs, _ideal(counts, params, driver), train)
+
+
+def simulate_strokes(strokes_um: Sequence[float], params: StepperStageParams | None = None,
+                     driver: StepperDriverParams | None = None, *, frequency: float = 200.0,
+                     dt: float = 1e-4, settle: float | Sequence[float] = 0.08,
+                     direction: int = 1) -> list[StrokeSeries]:
+    """The refined plant's strokes (:func:`simulate_stroke`), one row each of the batch's
+    compiled closed loop (driver, plant at the sampling period): a row that ends earlier runs
+    on with its last pulse count and is cut to its own length. ``settle`` [s]: one for all
+    strokes, or one per stroke."""
+    params = params if params is not None else StepperStageParams()
+    driver = driver if driver is not None else StepperDriverParams()
+    settles = [float(settle)] * len(strokes_um) if isinstance(settle, (int, float)) else list(settle)
+    runs = [_pulses(S, params, driver, frequency, dt, z, direction) for S, z in zip(strokes_um, settles)]
+    N = max(t.size for _, t, _ in runs)
+    counts = np.empty((N, len(runs)), dtype=np.int64)
+    for r, (_, t, c) in enumerate(runs):
+        counts[:, r] = c[-1]
+        counts[:t.size, r] = c
+    plant = StepperStage(params, driver.excitation)
+    res = StepperLoop(plant, driver, 1, dt, rows=len(runs)).run(counts, None, N)
+    res.raise_error()
+    assert res.x is not None
+    out = []
+    for r, (S, (train, t, c)) in enumerate(zip(strokes_um, runs)):
+        x = res.x[:t.size, :, r]
+        out.append(StrokeSeries("refined", float(S), t, x[:, TABLE_POSITION] - x[0, TABLE_POSITION],
+                                x[:, TABLE_VELOCITY].copy(), _ideal(c, params, driver), train))
+    return out
+
+
+def _pulses(stroke_um: float, params: StepperStageParams, driver: StepperDriverParams, frequency: float,
+            dt: float, settle: float, direction: int) -> tuple[PulseTrain, FloatArray, IntArray]:
+    """The pulse train of a stroke, the sampling times [s] and the pulse count at each."""
     step = params.step_length / driver.microsteps
-    n_pulses = int(round(stroke_um * 1e-6 / step))
-    train = PulseTrain(frequency, n_pulses, direction)
-    n = int(round((train.t_last + settle) / dt)) + 1
-    t = np.arange(n, dtype=float) * dt
-    xs = np.empty(n)
-    vs = np.empty(n)
-    counts = np.array([train.count_at(tk) for tk in t])
-    if model == "refined":
-        plant = StepperStage(params, driver.excitation)
-        drv = StepperDriver(driver)
-        x = plant.initial_state()
-        x0 = x[TABLE_POSITION]
-        for k in range(n):
-            xs[k], vs[k] = x[TABLE_POSITION], x[TABLE_VELOCITY]
-            u = drv.update(int(counts[k]), t[k], x[:2])
-            x = plant.step(x, u, dt)
-        xs -= x0
-    elif model == "conventional":
-        plant_c = ConventionalStage(params)
-        x = plant_c.initial_state()
-        stroke = direction * n_pulses * step
-        for k in range(n):
-            xs[k], vs[k] = x[0], x[1]
-            T = plant_c.open_loop_torque(t[k], stroke, train.duration)
-            x = plant_c.step(x, np.array([T]), dt)
-    else:
-        raise ValueError(f"model must be 'refined' or 'conventional', got {model!r}")
-    x_ideal = ideal_position(counts, params.screw.lead, params.motor.full_steps_per_rev,
-                             driver.microsteps)
-    return StrokeSeries(model, float(stroke_um), t, xs, vs, np.asarray(x_ideal, float), train)
+    train = PulseTrain(frequency, int(round(stroke_um * 1e-6 / step)), direction)
+    t = np.arange(int(round((train.t_last + settle) / dt)) + 1, dtype=float) * dt
+    return train, t, train.counts_at(t)
+
+
+def _ideal(counts: IntArray, params: StepperStageParams, driver: StepperDriverParams) -> FloatArray:
+    return np.asarray(ideal_position(counts, params.screw.lead, params.motor.full_steps_per_rev,
+                                     driver.microsteps), float)
 
 
 def peak_trough_sets(s: StrokeSeries, prominence: float = 0.05e-3
@@ -220,9 +251,11 @@ def stepper_strokes(params: StepperStageParams | None = None,
     """
     rows, series = [], []
     for model in models:
-        for S in strokes_um:
-            s = simulate_stroke(S, params, driver, frequency=frequency, dt=dt, settle=settle,
-                                model=model)
+        runs = (simulate_strokes(strokes_um, params, driver, frequency=frequency, dt=dt, settle=settle)
+                if model == "refined" else
+                [simulate_stroke(S, params, driver, frequency=frequency, dt=dt, settle=settle, model=model)
+                 for S in strokes_um])
+        for S, s in zip(strokes_um, runs):
             series.append(s)
             rows.append({"model": model, "stroke_um": float(S), **velocity_features(s)})
     return StrokeStudy(tuple(rows), tuple(series), frequency, dt)
@@ -266,15 +299,14 @@ def _with_values(params: StepperStageParams, values: Mapping[str, float]) -> Ste
 def _achieved(params: StepperStageParams, driver: StepperDriverParams | None,
               frequency: float, dt: float, with_mean: bool = True) -> dict[str, float]:
     out: dict[str, float] = {}
-    for S in (10.0, 20.0):
-        f = velocity_features(simulate_stroke(S, params, driver, frequency=frequency, dt=dt,
-                                              settle=0.06))
+    strokes, settles = [10.0, 20.0] + ([100.0] if with_mean else []), [0.06, 0.06, 0.01]
+    runs = simulate_strokes(strokes, params, driver, frequency=frequency, dt=dt, settle=settles[:len(strokes)])
+    for S, s in zip(strokes[:2], runs):
+        f = velocity_features(s)
         out[f"v_max_{int(S)}"] = f["v_max_mm_s"]
         out[f"v_min_{int(S)}"] = f["v_min_mm_s"]
     if with_mean:
-        f = velocity_features(simulate_stroke(100.0, params, driver, frequency=frequency,
-                                              dt=dt, settle=0.01))
-        out["v_mean_100"] = f["v_mean_mm_s"]
+        out["v_mean_100"] = velocity_features(runs[2])["v_mean_mm_s"]
     return out
 
 

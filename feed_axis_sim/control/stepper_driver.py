@@ -50,15 +50,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, overload
+from typing import Any, Mapping, Sequence, overload
 
+import numba
 import numpy as np
 
 from feed_axis_sim.params import ParameterError, build, spec
 from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["StepperDriverParams", "StepperDriver", "PulseTrain", "ideal_position",
-           "excitation_angle"]
+           "excitation_angle", "excitation_direction", "driver_table", "phase_voltages", "DRIVER_FIELDS"]
 
 PHI_0 = math.pi / 4.0
 
@@ -99,7 +100,62 @@ HOME = {"two_phase": PHI_0, "one_phase": 0.0}
 def excitation_angle(step_count: int, microsteps: int = 1, excitation: str = "two_phase") -> float:
     """Electrical excitation angle α(n) [rad] for the signed step counter n:
     α = α_0 + n (π/2) / microsteps, α_0 = π/4 (two phases on) or 0 (one phase on)."""
-    return HOME[excitation] + step_count * (0.5 * math.pi) / microsteps
+    return float(_angle(int(step_count), float(microsteps), HOME[excitation]))
+
+
+#: the rows of a driver table (:func:`driver_table`), one column per driver
+DRIVER_FIELDS = ("chopper", "amplitude", "microsteps", "V_rated", "I_rated", "R", "V_supply", "K_i", "home")
+_CHOPPER, _AMP, _MICRO, _V, _I, _R, _VS, _KI, _HOME = range(len(DRIVER_FIELDS))
+
+
+def driver_table(params: StepperDriverParams | Sequence[StepperDriverParams]) -> FloatArray:
+    """The drivers' settings as the compiled law reads them, shape (9, R): the rows of
+    :data:`DRIVER_FIELDS` (chopper 1.0 / voltage 0.0, the excitation's amplitude |u| / V_rated
+    and home angle), one column per driver."""
+    rows = [params] if isinstance(params, StepperDriverParams) else list(params)
+    out = np.empty((len(DRIVER_FIELDS), len(rows)))
+    for r, p in enumerate(rows):
+        two = p.excitation == "two_phase"
+        out[:, r] = (1.0 if p.mode == "chopper" else 0.0, math.sqrt(2.0) if two else 1.0, float(p.microsteps),
+                     p.V_rated, p.I_rated, p.R, p.V_supply, p.K_i, HOME[p.excitation])
+    return out
+
+
+@numba.njit(cache=True)
+def _angle(n: int, microsteps: float, home: float) -> float:
+    return home + n * (0.5 * math.pi) / microsteps
+
+
+@numba.njit(cache=True)
+def excitation_direction(D: FloatArray, r: int, n: int) -> tuple[float, float]:
+    """(cos α, sin α) of driver r (column r of the table D, :func:`driver_table`) at step
+    counter n, the full-step table snapped to exact ±1/√2 or 0, ±1 (no rounding ripple in
+    the voltages). A pure function of n: a caller keeps it until the counter moves."""
+    a = _angle(n, D[_MICRO, r], D[_HOME, r])
+    ca, sa = math.cos(a), math.sin(a)
+    if D[_MICRO, r] == 1.0:
+        if D[_AMP, r] != 1.0:                   # two phases on
+            ca, sa = math.copysign(math.sqrt(0.5), ca), math.copysign(math.sqrt(0.5), sa)
+        else:
+            ca, sa = float(round(ca)), float(round(sa))
+    return ca, sa
+
+
+@numba.njit(cache=True)
+def phase_voltages(D: FloatArray, r: int, ca: float, sa: float, ia: float, ib: float) -> tuple[float, float]:
+    """The output stage of driver r (column r of the table D, :func:`driver_table`): the phase
+    voltages u_a, u_b [V] for the excitation direction (cos α, sin α)
+    (:func:`excitation_direction`) and the measured phase currents [A] (chopper)."""
+    if D[_CHOPPER, r] == 0.0:
+        k = D[_AMP, r] * D[_V, r]
+        return k * ca, k * sa
+    k = D[_AMP, r] * D[_I, r]
+    Vs = D[_VS, r]
+    i_ref = k * ca
+    ua = min(max(D[_R, r] * i_ref + D[_KI, r] * (i_ref - ia), -Vs), Vs)
+    i_ref = k * sa
+    ub = min(max(D[_R, r] * i_ref + D[_KI, r] * (i_ref - ib), -Vs), Vs)
+    return ua, ub
 
 
 @overload
@@ -124,6 +180,7 @@ def ideal_position(pulse_count: int | IntArray, lead: float = 1.0e-3,
     if isinstance(pulse_count, np.ndarray):
         return pulse_count.astype(np.float64) * scale
     return pulse_count * scale
+
 
 
 @dataclass(frozen=True)
@@ -159,10 +216,29 @@ class PulseTrain:
 
     def count_at(self, t: float) -> int:
         """Signed number of pulses issued up to and including time t."""
-        if t < self.t_start - 1e-12 or self.count == 0:
-            return 0
-        k = int(math.floor((t - self.t_start) * self.frequency + 1e-9)) + 1
-        return self.direction * min(k, self.count)
+        return int(_count_at(float(t), self.t_start, self.frequency, self.count, self.direction))
+
+    def counts_at(self, t: FloatArray) -> IntArray:
+        """:meth:`count_at` of every time of the array t [s], shape (n,), as int64."""
+        out = np.empty(len(t), dtype=np.int64)
+        _counts_at(np.ascontiguousarray(t, dtype=np.float64), self.t_start, self.frequency, self.count,
+                   self.direction, out)
+        return out
+
+
+@numba.njit(cache=True)
+def _count_at(t: float, t_start: float, frequency: float, count: int, direction: int) -> int:
+    if t < t_start - 1e-12 or count == 0:
+        return 0
+    k = int(math.floor((t - t_start) * frequency + 1e-9)) + 1
+    return direction * min(k, count)
+
+
+@numba.njit(cache=True)
+def _counts_at(t: FloatArray, t_start: float, frequency: float, count: int, direction: int,
+               out: IntArray) -> None:
+    for i in range(t.shape[0]):
+        out[i] = _count_at(t[i], t_start, frequency, count, direction)
 
 
 class StepperDriver:
@@ -173,35 +249,26 @@ class StepperDriver:
     params : StepperDriverParams
 
     Call :meth:`update` with the cumulative signed pulse count of the pulse/dir input each
-    control period; it returns the phase voltages ``[u_a, u_b]`` [V], shape (2,).
+    control period; it returns the phase voltages ``[u_a, u_b]`` [V], shape (2,). The law is
+    the compiled :func:`phase_voltages`, the one the batch's closed loop runs.
     """
 
     def __init__(self, params: StepperDriverParams | None = None) -> None:
         self.params = params if params is not None else StepperDriverParams()
+        self._table = driver_table(self.params)
         self.reset()
 
     def reset(self, pulse_count: int = 0) -> None:
         """Power-on at the home detent (counter = pulse_count)."""
         self.count = int(pulse_count)
         self.t_last_update = 0.0
-        self._set_angle()
+        self._dir = excitation_direction(self._table, 0, self.count)
 
     @property
     def amplitude(self) -> float:
         """|u| / V_rated = |i*| / I_rated of the excitation vector: √2 with two phases on (each
         phase at the rated value in full step), 1 with one phase on."""
-        return math.sqrt(2.0) if self.params.excitation == "two_phase" else 1.0
-
-    def _set_angle(self) -> None:
-        a = excitation_angle(self.count, self.params.microsteps, self.params.excitation)
-        ca, sa = math.cos(a), math.sin(a)
-        # snap the full-step table to exact ±1/√2 or 0, ±1 (no rounding ripple in the voltages)
-        if self.params.microsteps == 1:
-            if self.params.excitation == "two_phase":
-                ca, sa = math.copysign(math.sqrt(0.5), ca), math.copysign(math.sqrt(0.5), sa)
-            else:
-                ca, sa = float(round(ca)), float(round(sa))
-        self._dir = (ca, sa)
+        return float(self._table[_AMP, 0])
 
     def current_command(self) -> FloatArray:
         """Phase current set point i* [A], shape (2,) (chopper; nominal for voltage mode)."""
@@ -216,18 +283,11 @@ class StepperDriver:
         n = int(pulse_count)
         if n != self.count:
             self.count = n
-            self._set_angle()
+            self._dir = excitation_direction(self._table, 0, n)
         self.t_last_update = t
-        P = self.params
-        if P.mode == "voltage":
-            k = self.amplitude * P.V_rated
-            return np.array([k * self._dir[0], k * self._dir[1]])
+        ca, sa = self._dir
         if currents is None:
-            raise ValueError("chopper mode needs the measured phase currents")
-        k = self.amplitude * P.I_rated
-        out = np.empty(2)
-        for j in range(2):
-            i_ref = k * self._dir[j]
-            v = P.R * i_ref + P.K_i * (i_ref - float(currents[j]))
-            out[j] = min(max(v, -P.V_supply), P.V_supply)
-        return out
+            if self.params.mode != "voltage":
+                raise ValueError("chopper mode needs the measured phase currents")
+            return np.array(phase_voltages(self._table, 0, ca, sa, 0.0, 0.0))
+        return np.array(phase_voltages(self._table, 0, ca, sa, float(currents[0]), float(currents[1])))

@@ -66,7 +66,7 @@ __all__ = [
     "MotorParams", "CouplingParams", "ScrewParams", "NutParams", "LeadErrorParams",
     "ScrewFrictionParams", "NutFrictionParams", "StepperStageParams",
     "StepperStage", "STATE_NAMES", "TABLE_POSITION", "TABLE_VELOCITY",
-    "CONVENTIONAL_STATE_NAMES", "PHI_0", "HOME_ANGLE",
+    "CONVENTIONAL_STATE_NAMES", "PHI_0", "HOME_ANGLE", "lawson_rk4_steps", "in_envelope", "signals_row",
 ]
 
 STATE_NAMES = ("i_a", "i_b", "theta_m", "omega_m", "theta_s", "omega_s", "x_T", "v_T")
@@ -373,6 +373,19 @@ class StepperStage:
             self._cache[h] = P
         return P
 
+    def step_arrays(self, h: float) -> tuple[int, float, FloatArray, FloatArray, FloatArray]:
+        """What :func:`lawson_rk4_steps` needs for a plant step h [s]: the internal steps k
+        per plant step (h / k <= h_max), their length h / k, e^{A h/k}, e^{A h/(2k)} and the
+        plant's constants."""
+        k = 1 if h <= self._h_max * (1.0 + 1e-12) else int(math.ceil(h / self._h_max - 1e-9))
+        E, E2 = self._propagators(h / k)
+        return k, h / k, E, E2, self._consts
+
+    def divergence_error(self, x: FloatArray, u: FloatArray, h: float) -> DivergenceError:
+        """The error of a step of h [s] under u [V] that left the envelope at x (the state by
+        name, the phase voltages, what to change)."""
+        return DivergenceError(_divergence_text(x, u, h))
+
     def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """Advance by h [s] with u held (ZOH); Lawson RK4, sub-stepped to h <= h_max.
 
@@ -391,31 +404,21 @@ class StepperStage:
         DivergenceError
             If the state becomes non-finite or leaves its physical envelope.
         """
-        n = 1 if h <= self._h_max * (1.0 + 1e-12) else int(math.ceil(h / self._h_max - 1e-9))
-        hs = h / n
-        E, E2 = self._propagators(hs)
-        x, _ = _lawson_rk4(np.ascontiguousarray(x, dtype=np.float64), float(u[0]), float(u[1]), n, hs,
-                           E, E2, self._consts)
-        if not (math.isfinite(x[0] + x[1] + x[3] + x[5] + x[7]) and abs(x[0]) < 1e3
-                and abs(x[1]) < 1e3):
-            raise DivergenceError(_divergence_text(x, u, h))
-        return x
+        return self.advance(x, u, h, 1)[0]
 
     def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
         """n steps of h with u held (one control period of the plant node), in one call.
         Returns the state and the motoring energy of the period [J] (1,), trapezoidal at the step."""
-        k = 1 if h <= self._h_max * (1.0 + 1e-12) else int(math.ceil(h / self._h_max - 1e-9))
-        E, E2 = self._propagators(h / k)
-        x, e = _lawson_rk4(np.ascontiguousarray(x, dtype=np.float64), float(u[0]), float(u[1]), n * k,
-                           h / k, E, E2, self._consts)
-        if not (math.isfinite(x[0] + x[1] + x[3] + x[5] + x[7]) and abs(x[0]) < 1e3 and abs(x[1]) < 1e3):
-            raise DivergenceError(_divergence_text(x, u, h))
+        k, hs, E, E2, c = self.step_arrays(h)
+        x = np.array(x, dtype=np.float64)
+        e = lawson_rk4_steps(x, float(u[0]), float(u[1]), n * k, hs, E, E2, c, np.empty((8, 8)))
+        if not in_envelope(x):
+            raise self.divergence_error(x, u, h)
         return x, np.array([e])
 
     def electromagnetic_torque(self, x: FloatArray) -> float:
         """T_em of eq. (1) [N m]."""
-        ph = self._p * float(x[2]) + self._phi0
-        return -self._Kt * (float(x[0]) * math.sin(ph) - float(x[1]) * math.cos(ph))
+        return float(signals_row(np.asarray(x, dtype=np.float64), 0.0, 0.0, self._consts)[1])
 
     def contact_deformation(self, x: FloatArray) -> float:
         """h = x_T - x_i - e of eq. (4) [m]."""
@@ -423,26 +426,30 @@ class StepperStage:
 
     def electrical_power(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """u_a i_a + u_b i_b [W], one motor."""
-        return np.array([float(u[0]) * float(x[0]) + float(u[1]) * float(x[1])])
+        return np.array([signals_row(np.asarray(x, dtype=np.float64), float(u[0]), float(u[1]), self._consts)[2]])
 
     def signals(self, x: FloatArray, u: FloatArray) -> DriveSignals:
-        """Drive signals; ``motor_current`` is the current-vector magnitude sqrt(i_a² + i_b²)."""
-        x = np.asarray(x, dtype=float)
+        """Drive signals (:func:`signals_row`); ``motor_current`` is the current-vector
+        magnitude sqrt(i_a² + i_b²)."""
+        x = np.asarray(x, dtype=np.float64)
+        i, T, P = signals_row(x, float(u[0]), float(u[1]), self._consts)
         return DriveSignals(
             axis_position=np.array([x[6]]),
             axis_velocity=np.array([x[7]]),
             motor_speed=np.array([x[3]]),
-            motor_current=np.array([math.hypot(x[0], x[1])]),
-            motor_torque=np.array([self.electromagnetic_torque(x)]),
+            motor_current=np.array([i]),
+            motor_torque=np.array([T]),
             load_position=np.array([x[6]]),
-            electrical_power=np.array([float(u[0]) * x[0] + float(u[1]) * x[1]]),
+            electrical_power=np.array([P]),
         )
 
 
-# --- the compiled step ----------------------------------------------------------------------
+# --- the compiled step ---------------------------------------------------------------------
 # Lawson RK4 is four evaluations of N and six 8x8 products per step: in numpy the call
 # overhead dominates (~30 us); compiled it is about a microsecond, the same arithmetic as
 # StepperStage._nonlinear (which stays the readable reference and serves derivatives()).
+# The plant stage (advance, step) and the compiled closed loop (sim/stepper_loop) call the
+# same kernels: lawson_rk4_steps, in_envelope, signals_row.
 
 @numba.njit(cache=True)
 def _nonlinear_nb(x: FloatArray, ua: float, ub: float, c: FloatArray, out: FloatArray) -> None:
@@ -483,15 +490,33 @@ def _matvec(A: FloatArray, v: FloatArray, out: FloatArray) -> None:
 
 
 @numba.njit(cache=True)
-def _lawson_rk4(x: FloatArray, ua: float, ub: float, n_steps: int, hs: float, E: FloatArray, E2: FloatArray,
-                c: FloatArray) -> tuple[FloatArray, float]:
-    """Lawson RK4 with the exact propagators E = e^{A hs}, E2 = e^{A hs/2}; returns the state
-    and the motoring energy max(u.i, 0) integrated (trapezoid) over the steps [J]."""
+def lawson_rk4_steps(x: FloatArray, ua: float, ub: float, n_steps: int, hs: float, E: FloatArray,
+                     E2: FloatArray, c: FloatArray, W: FloatArray) -> float:
+    """``n_steps`` Lawson RK4 steps of ``hs`` [s] on x (8,) in place, u held.
+
+    Parameters
+    ----------
+    x : ndarray (8,)
+        The state, advanced in place.
+    ua, ub : float
+        Phase voltages [V], held.
+    n_steps, hs : int, float
+        Internal steps and their length [s] (``hs <= h_max``: :meth:`StepperStage.step_arrays`).
+    E, E2 : ndarray (8, 8)
+        The exact propagators e^{A hs}, e^{A hs/2}.
+    c : ndarray
+        The plant's constants (:meth:`StepperStage.step_arrays`).
+    W : ndarray (8, 8)
+        Scratch.
+
+    Returns
+    -------
+    float
+        The motoring energy max(u.i, 0) integrated (trapezoid) over the steps [J].
+    """
     m = x.shape[0]
-    k1, k2, k3, k4 = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
-    t, E2x, Ex, w = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    k1, k2, k3, k4, t, E2x, Ex, w = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7]
     h2, h6 = 0.5 * hs, hs / 6.0
-    x = x.copy()
     e = 0.0
     p0 = max(ua * x[0] + ub * x[1], 0.0)
     for _ in range(n_steps):
@@ -518,4 +543,19 @@ def _lawson_rk4(x: FloatArray, ua: float, ub: float, n_steps: int, hs: float, E:
         p1 = max(ua * x[0] + ub * x[1], 0.0)
         e += 0.5 * hs * (p0 + p1)
         p0 = p1
-    return x, e
+    return e
+
+
+@numba.njit(cache=True)
+def in_envelope(x: FloatArray) -> bool:
+    """Whether the state is finite and its phase currents below 1 kA (a step that left
+    this envelope diverged)."""
+    return math.isfinite(x[0] + x[1] + x[3] + x[5] + x[7]) and abs(x[0]) < 1e3 and abs(x[1]) < 1e3
+
+
+@numba.njit(cache=True)
+def signals_row(x: FloatArray, ua: float, ub: float, c: FloatArray) -> tuple[float, float, float]:
+    """The drive signals of state x (8,) under the phase voltages u [V]: the current-vector
+    magnitude sqrt(i_a² + i_b²) [A], T_em of eq. (1) [N m] and u_a i_a + u_b i_b [W]."""
+    ph = c[0] * x[2] + c[1]
+    return math.hypot(x[0], x[1]), -c[2] * (x[0] * math.sin(ph) - x[1] * math.cos(ph)), ua * x[0] + ub * x[1]

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, Callable, cast
+
+import numpy as np
 
 from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriver, StepperDriverParams, ideal_position
 from feed_axis_sim.models.base import Plant
@@ -13,7 +15,8 @@ from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.sim.recorded_setpoints import RecordedSetpointStage, own_or_recorded, run_duration
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.sim.stages import PlantStage, stamp_ns
-from feed_axis_sim.basics.timebase import seconds
+from feed_axis_sim.sim.stepper_batch import SetpointColumns, StepperBatch, run_stepper_loop, setpoint_columns
+from feed_axis_sim.basics.timebase import period_ns, seconds
 
 __all__ = ["PulseSetpointParams", "StepperDriverStage", "StepperMonitorStage", "StepperSetpointStage",
            "StepperStageMachine"]
@@ -48,6 +51,14 @@ class StepperSetpointStage:
         n = self.train.count_at(seconds(ns))
         return PulseTrainSample(ns, j, self.train.frequency, n, self.train.direction, self.microsteps,
                                 float(ideal_position(n, self.lead, self.full_steps_per_rev, self.microsteps)))
+
+    def columns(self, n: int) -> SetpointColumns:
+        """Setpoint ticks 0 .. n - 1 as columns, the numbers :meth:`sample` gives, in one pass."""
+        ns = np.arange(n, dtype=np.int64) * period_ns(self.rate_hz)
+        counts = self.train.counts_at(seconds(ns))
+        return {"pulse_count": counts,
+                "ideal_position": ideal_position(counts, self.lead, self.full_steps_per_rev, self.microsteps),
+                "pulse_frequency_hz": np.full(n, self.train.frequency), "stamps": ns}
 
 
 class StepperDriverStage:
@@ -142,9 +153,14 @@ class StepperStageMachine:
         return PlantStage(cast(Plant, self.plant_model), self.cfg.rates.plant_substeps,
                           self.cfg.rates.plant_step, self.name)
 
-    def compiled_batch(self, N: int, progress: Any = None) -> None:
-        """No compiled closed loop yet: the batch runs the stages tick by tick."""
-        return None
+    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> StepperBatch:
+        """N control ticks through the compiled closed loop (:mod:`.stepper_loop`)."""
+        rates = self.cfg.rates
+        gen = self.setpoint_stage()
+        n = (N + rates.divider(rates.setpoint_hz) - 1) // rates.divider(rates.setpoint_hz)
+        sp = gen.columns(n) if isinstance(gen, StepperSetpointStage) else setpoint_columns(
+            [gen.sample(j) for j in range(n)])
+        return run_stepper_loop(self, N, gen.sample, sp, progress)
 
     def monitor_stage(self) -> StepperMonitorStage:
         """A new monitor stage with fresh statistics."""

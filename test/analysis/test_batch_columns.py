@@ -23,3 +23,19 @@ def test_the_columns_of_a_compiled_run_analyse_as_its_records(servo_cfg, duratio
     cols = {t: TopicColumns(**c) for t, c in res.batch.columns().items()}
     assert analyze_columns(cols, cfg).result == analyze_records(res.records, cfg).result
     assert batch_metrics(res, cfg) == record_metrics(res.records, cfg)
+
+
+@pytest.mark.parametrize("duration, monitor_hz", [(0.05, 10000), (0.7, 10000), (0.3, 2500)],
+                         ids=["one_block", "two_blocks", "monitor_at_2500_hz"])
+def test_the_columns_of_the_stepper_stages_compiled_run_analyse_as_its_records(servo_config_path, duration,
+                                                                                monitor_hz):
+    from feed_axis_sim.params import load_run_config
+    base = load_run_config(servo_config_path.parent / "stepper_stage.yaml")
+    m = copy.deepcopy(dict(base.sections))
+    m["duration"], m["rates"]["monitor_hz"] = duration, monitor_hz
+    cfg = parse_run_config(m, base.source)
+    res = simulate(cfg)
+    assert res.batch is not None
+    cols = {t: TopicColumns(**c) for t, c in res.batch.columns().items()}
+    assert analyze_columns(cols, cfg).result == analyze_records(res.records, cfg).result
+    assert batch_metrics(res, cfg) == record_metrics(res.records, cfg)
