@@ -6,12 +6,13 @@ a run whose records nobody reads pays for none.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, PulseTrainSample, StateSample
 from feed_axis_sim.basics.timebase import period_ns
+from feed_axis_sim.sim.loop_records import LoopRecords
 from feed_axis_sim.sim.stepper_loop import StepperLoop, StepperLoopResult
 
 __all__ = ["SetpointColumns", "StepperBatch", "run_stepper_loop", "setpoint_columns"]
@@ -29,7 +30,7 @@ def setpoint_columns(samples: list[PulseTrainSample]) -> SetpointColumns:
             "stamps": np.array([s.stamp_ns for s in samples], dtype=np.int64)}
 
 
-class StepperBatch:
+class StepperBatch(LoopRecords):
     """The records of one stepper-stage batch run, built per topic on first use.
 
     Parameters
@@ -106,27 +107,6 @@ class StepperBatch:
                               "cols": {"deviation": np.column_stack([mon[:, 3], zeros, zeros]),
                                        "tolerance": np.full(n_m, self.tolerance), "breach": mon[:, 7].copy()}},
         }
-
-    def state_at(self, k: int) -> StateSample:
-        """State record k alone."""
-        return self.state(k, k + 1)[0]
-
-    def records(self, topic: str) -> list[Any]:
-        """The records of ``topic`` (setpoint, state, command, tcp_deviation)."""
-        build: Callable[[], list[Any]] = getattr(self, topic)
-        return build()
-
-    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
-        """(topic, record) of every sample in the schedule's order: per control tick the
-        setpoint (at setpoint ticks), the state, the command, the deviation (at monitor ticks)."""
-        sp, st, cmd, dev = self.setpoint(), self.state(), self.command(), self.tcp_deviation()
-        for k in range(self.N):
-            if k % self.d_sp == 0:
-                yield "setpoint", sp[k // self.d_sp]
-            yield "state", st[k]
-            yield "command", cmd[k]
-            if k % self.d_mon == 0:
-                yield "tcp_deviation", dev[k // self.d_mon]
 
 
 def run_stepper_loop(machine: Any, N: int, sample: Callable[[int], PulseTrainSample], sp: SetpointColumns,

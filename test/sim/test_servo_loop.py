@@ -28,20 +28,6 @@ def _cfg(servo_cfg, **dotted):
     return parse_run_config(m, servo_cfg.source)
 
 
-def _assert_same_records(a, b):
-    for topic in TOPICS:
-        ra, rb = a.records[topic], b.records[topic]
-        assert len(ra) == len(rb), topic
-        for i, (x, y) in enumerate(zip(ra, rb)):
-            assert x.stamp_ns == y.stamp_ns, (topic, i)
-            for f, vx in x.fields().items():
-                vy = getattr(y, f)
-                if isinstance(vx, np.ndarray):
-                    assert vx.dtype == vy.dtype and np.array_equal(vx, vy), (topic, i, f)
-                else:
-                    assert type(vx) is type(vy) and vx == vy, (topic, i, f, vx, vy)
-
-
 class _WildSetpoints:
     """A setpoint stream that trips every rule of the guard: a ramp, a non-finite sample, a
     step beyond the axis speed, a target beyond the travel, a speed beyond v_max."""
@@ -71,19 +57,19 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg, case):
+def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg, case, assert_same_records):
     cfg = _cfg(servo_cfg, duration=0.6, **CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
     if case == "contour_alarm":
         assert {c.drive_state for c in compiled.records["command"]} == {0, 1, 2}
 
 
-def test_the_compiled_batch_applies_the_guard_as_the_stage_does(servo_cfg):
+def test_the_compiled_batch_applies_the_guard_as_the_stage_does(servo_cfg, assert_same_records):
     machines = [build_machine(_cfg(servo_cfg, duration=0.45)) for _ in range(2)]
     for m in machines:
         m.setpoint_stage = lambda m=m: _WildSetpoints(m.cfg.rates.setpoint_hz)
-    _assert_same_records(run_batch(machines[0]), run_stages(machines[1]))
+    assert_same_records(run_batch(machines[0]), run_stages(machines[1]))
     # the stream trips each of the guard's rules (the loop's event table is the guard's texts)
     guard = machines[1].controller_stage().guard
     gen = _WildSetpoints(1000)

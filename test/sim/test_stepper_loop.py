@@ -36,21 +36,6 @@ def _cfg(**dotted):
     return parse_run_config(m, base.source)
 
 
-def _assert_same_records(a, b):
-    for topic in TOPICS:
-        ra, rb = a.records[topic], b.records[topic]
-        assert len(ra) == len(rb), topic
-        for i, (x, y) in enumerate(zip(ra, rb)):
-            assert type(x) is type(y) and x.stamp_ns == y.stamp_ns, (topic, i)
-            for f, vx in x.fields().items():
-                vy = getattr(y, f)
-                if isinstance(vx, np.ndarray):
-                    assert vx.dtype == vy.dtype and np.array_equal(vx, vy), (topic, i, f)
-                else:
-                    # repr: a NaN of a foreign setpoint equals itself
-                    assert type(vx) is type(vy) and (vx == vy or repr(vx) == repr(vy)), (topic, i, f, vx, vy)
-
-
 CASES = {
     "paper_stroke": {},
     "chopper": {"driver__mode": "chopper"},
@@ -63,11 +48,11 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(case):
+def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(case, assert_same_records):
     cfg = _cfg(duration=0.06, **CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
     assert compiled.batch is not None and stages.batch is None
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
     if case == "tolerance_breached":
         assert any(d.breach for d in compiled.records["tcp_deviation"])
 
@@ -89,12 +74,12 @@ class _ForeignPulses:
         return PulseTrainSample(j * self.ns, j, 250.0, n, 1, 1, ideal)
 
 
-def test_the_compiled_batch_runs_a_foreign_setpoint_stream_as_the_stages_do():
+def test_the_compiled_batch_runs_a_foreign_setpoint_stream_as_the_stages_do(assert_same_records):
     machines = [build_machine(_cfg(duration=0.05)) for _ in range(2)]
     for m in machines:
         m.setpoint_stage = lambda m=m: _ForeignPulses(m.cfg.rates.setpoint_hz)
     compiled, stages = run_batch(machines[0]), run_stages(machines[1])
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
     assert compiled.batch.res.monitor_held[0] == 6          # the five NaNs and the wild one held
 
 
