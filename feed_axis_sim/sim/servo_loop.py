@@ -28,7 +28,7 @@ from feed_axis_sim.control.guard import DRIVE_BRAKING, DRIVE_FOLLOWING, DRIVE_HA
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis
 from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING, steps_row
 from feed_axis_sim.models.base import DivergenceError
-from feed_axis_sim.monitor.deviation import PLAUSIBLE_M
+from feed_axis_sim.monitor.deviation_row import ROW_FIELDS, ROW_STATE, deviation_row, row_state
 from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
 __all__ = ["ServoLoop", "ServoLoopResult", "GUARD_EVENTS", "MONITOR_FIELDS"]
@@ -39,13 +39,7 @@ GUARD_EVENTS = ("setpoint not finite: rejected, last valid position held",
                 "setpoint speed beyond the axis speed: clamped to v_max",
                 "setpoint step beyond the axis speed: ramped at v_max")
 #: the monitor's outputs per monitor tick, X direction (Y and Z are zero on one axis)
-MONITOR_FIELDS = ("nominal", "actual", "following_part", "deviation", "structural_part", "peak", "rms", "breach")
-_NOM, _ACT, _FOL, _DEV, _STR, _PEAK, _RMS, _BREACH = range(8)
-
-
-@numba.njit(cache=True)
-def _usable(v: float) -> bool:
-    return math.isfinite(v) and abs(v) <= PLAUSIBLE_M
+MONITOR_FIELDS = ROW_FIELDS
 
 
 @numba.njit(cache=True)
@@ -58,7 +52,7 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray,
           speed_limit: float,
           X: FloatArray, integ: FloatArray, applied: FloatArray, energy: FloatArray, e_period: FloatArray,
           vbuf: FloatArray, sp_hold: FloatArray, g_last: FloatArray, fe_state: IntArray, fe_xv: FloatArray,
-          mon: FloatArray, mon_n: IntArray, mon_last: FloatArray, mon_has: BoolArray, counts: IntArray,
+          M: FloatArray, counts: IntArray,
           out_X: FloatArray, out_u: FloatArray, out_E: FloatArray, out_V: FloatArray, out_sat: BoolArray,
           out_state: IntArray, out_fe: FloatArray, out_mon: FloatArray, fine: FloatArray,
           Vt: FloatArray, St: BoolArray) -> int:
@@ -141,27 +135,8 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray,
                 out_fe[k, r] = sx - x_meas
                 if d_mon > 0 and k % d_mon == 0:
                     # DeviationMonitor.update: the slide against the setpoint, the encoder's part
-                    m = k // d_mon
-                    nom, act = sp_hold[0, r], X[5, r]
-                    fol = h_screw * X[0, r] - nom
-                    if _usable(nom) and _usable(act) and _usable(fol):
-                        mon_last[0, r], mon_last[1, r], mon_last[2, r] = nom, act, fol
-                        mon_has[r] = True
-                    else:
-                        counts[6, r] += 1
-                        if not mon_has[r]:
-                            held = act if _usable(act) else 0.0
-                            mon_last[0, r], mon_last[1, r], mon_last[2, r] = held, held, 0.0
-                            mon_has[r] = True
-                        nom, act, fol = mon_last[0, r], mon_last[1, r], mon_last[2, r]
-                    dev = act - nom
-                    mon_n[r] += 1
-                    mon[0, r] = max(mon[0, r], abs(dev))
-                    mon[1, r] += dev * dev
-                    out_mon[m, _NOM, r], out_mon[m, _ACT, r], out_mon[m, _FOL, r] = nom, act, fol
-                    out_mon[m, _DEV, r], out_mon[m, _STR, r] = dev, dev - fol
-                    out_mon[m, _PEAK, r], out_mon[m, _RMS, r] = mon[0, r], math.sqrt(mon[1, r] / mon_n[r])
-                    out_mon[m, _BREACH, r] = 1.0 if abs(dev) > tol else 0.0
+                    nom = sp_hold[0, r]
+                    deviation_row(M, r, nom, X[5, r], h_screw * X[0, r] - nom, tol, out_mon, k // d_mon)
                 # the command's slot; the one of period k is command k - d (zero volts before)
                 vbuf[k % nb, r] = Vt[r]
                 applied[r] = vbuf[(k - delay) % nb, r] if k >= delay else 0.0
@@ -278,11 +253,8 @@ class ServoLoop:
         self.g_last = np.full(R, min(max(x_last, lo), hi))
         self.fe_state = np.zeros(R, dtype=np.int64)
         self.fe_xv = np.zeros((2, R))
-        self.mon = np.zeros((2, R))
-        self.mon_n = np.zeros(R, dtype=np.int64)
-        self.mon_last = np.zeros((3, R))
-        self.mon_has = np.zeros(R, dtype=np.bool_)
-        self.counts = np.zeros((7, R), dtype=np.int64)
+        self.M = row_state(R)
+        self.counts = np.zeros((6, R), dtype=np.int64)
         self.lim = (np.zeros(6) if limits is None else
                     np.array([limits.travel_min, limits.travel_max, limits.v_max, limits.following_error_limit,
                               limits.overtravel, limits.brake_deceleration]))
@@ -332,8 +304,8 @@ class ServoLoop:
                                self.limits is not None, self.lim, self.tolerance, SP,
                                h, sub, t.grid, t.lo, t.filled, t.Phi, t.g_u, t.G1, t.G2, t.kn, t.consts, t.tab_w,
                                t.tab_T, t.speed_limit, self.X, self.integ, self.applied, self.energy, self.e_period,
-                               self.vbuf, self.sp_hold, self.g_last, self.fe_state, self.fe_xv, self.mon, self.mon_n,
-                               self.mon_last, self.mon_has, self.counts, out_X, out_u, out_E, out_V, out_sat,
+                               self.vbuf, self.sp_hold, self.g_last, self.fe_state, self.fe_xv, self.M,
+                               self.counts, out_X, out_u, out_E, out_V, out_sat,
                                out_state, out_fe, out_mon, fine, self.Vt, self.St)
                 if status == STEP_NODE_MISSING:
                     self.plant.discretisation(int(info[0]), h)
@@ -351,4 +323,4 @@ class ServoLoop:
                 progress(k1, N)
         return ServoLoopResult(N, out_X if keep_states else None, out_u, out_E, self.energy.copy(), out_V, out_sat,
                                out_state, out_fe, out_mon, fine if keep_fine else None, self.counts[:4].copy(),
-                               self.counts[4:6].copy(), self.counts[6].copy(), error)
+                               self.counts[4:6].copy(), self.M[ROW_STATE.index("held")].astype(np.int64), error)
