@@ -257,6 +257,7 @@ class StepperDriver:
         self.params = params if params is not None else StepperDriverParams()
         self._table = driver_table(self.params)
         self.reset()
+        phase_voltages(self._table, 0, 1.0, 0.0, 0.0, 0.0)   # numba's cache loaded now, not at the first tick
 
     def reset(self, pulse_count: int = 0) -> None:
         """Power-on at the home detent (counter = pulse_count)."""

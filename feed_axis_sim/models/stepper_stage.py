@@ -290,6 +290,8 @@ class StepperStage:
                                  self._mT])
         self._cache: dict[float, tuple[FloatArray, FloatArray]] = {}
         self.A = self._linear_part()
+        # load the compiled signals now (numba's cache), not at a node's first observed tick
+        signals_row(self.initial_state(), 0.0, 0.0, self._consts)
 
     def _linear_part(self) -> FloatArray:
         """Constant linear part A of f(x,u) = A x + N(x,u) (8x8)."""

@@ -4,7 +4,8 @@ One call runs control ticks k0 .. k1 - 1 of R closed loops in the order of
 :mod:`feed_axis_sim.sim.schedule` (and of the node suite): the pulse count and the ideal
 position held from the last setpoint tick, state k observed (its drive signals,
 :func:`~feed_axis_sim.models.stepper_stage.signals_row`), the driver's translator and output
-stage (:func:`~feed_axis_sim.control.stepper_driver.phase_voltages`, the law the driver stage
+stage (:func:`~feed_axis_sim.control.stepper_driver.excitation_direction` when the counter
+moves, :func:`~feed_axis_sim.control.stepper_driver.phase_voltages`: the law the driver stage
 calls), the TCP deviation at the monitor ticks
 (:func:`~feed_axis_sim.monitor.deviation_row.deviation_row`), the command put in its slot and
 command k - d applied over the period through the plant's own compiled step
