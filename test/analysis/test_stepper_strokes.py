@@ -109,3 +109,23 @@ def test_identification_recovers_the_configured_values():
     assert res.params.nut_friction.f_sn / res.params.nut_friction.f_cn == pytest.approx(1.5)
     for k, target in PAPER_TARGETS.items():
         assert res.achieved[k] == pytest.approx(target, abs=0.07)
+
+
+@pytest.mark.parametrize("mode", ["voltage", "chopper"])
+def test_the_strokes_equal_the_driver_and_plant_stepped_tick_by_tick(mode):
+    """simulate_strokes runs its strokes as rows of the batch's compiled loop: each equals the
+    driver stage's law and the plant's step called per sample, the way the nodes call them."""
+    from feed_axis_sim.control.stepper_driver import PulseTrain, StepperDriver, StepperDriverParams
+    from feed_axis_sim.models.stepper_stage import StepperStage
+    from feed_axis_sim.analysis.stepper_strokes import simulate_strokes
+    driver = StepperDriverParams(mode=mode)
+    rows = simulate_strokes([10.0, 25.0], driver=driver, settle=[0.02, 0.01])
+    for s, (pulses, settle) in zip(rows, ((2, 0.02), (5, 0.01))):
+        plant, drv, train = StepperStage(), StepperDriver(driver), PulseTrain(200.0, pulses)
+        x = plant.initial_state()
+        n = int(round((train.t_last + settle) / 1e-4)) + 1
+        v = np.empty(n)
+        for k in range(n):
+            v[k] = x[7]
+            x = plant.step(x, drv.update(train.count_at(k * 1e-4), k * 1e-4, x[:2]), 1e-4)
+        assert s.t.size == n and np.array_equal(s.v, v)
