@@ -52,7 +52,8 @@ foreach(_entry ${_entry_points})
     "#!${_python}\n"
     "import sys\n"
     "from ${CMAKE_MATCH_2} import ${CMAKE_MATCH_3}\n"
-    "sys.exit(${CMAKE_MATCH_3}())\n")
+    "if __name__ == \"__main__\":  # not again in a spawned process (a sweep's Dask workers)\n"
+    "    sys.exit(${CMAKE_MATCH_3}())\n")
   # executable in the build tree too: a symlink install links to this copy
   file(COPY "${_text}" DESTINATION "${CMAKE_CURRENT_BINARY_DIR}/executables"
     FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
