@@ -17,6 +17,7 @@ from typing import Any
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.models.base import DivergenceError
+from feed_axis_sim.param_client import ANSWER_TIMEOUT_S
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
                                   parse_value, realtime_profile, set_by_name)
 
@@ -301,11 +302,11 @@ def cmd_param(args: argparse.Namespace) -> int:
     from feed_axis_sim.param_client import get_parameter, set_parameter
     try:
         if args.action == "get":
-            print(get_parameter(args.node, args.name))
+            print(get_parameter(args.node, args.name, args.timeout))
             return 0
         if args.value is None:
             raise ParameterError(args.name, "param set needs a VALUE")
-        ok, reason = set_parameter(args.node, args.name, args.value)
+        ok, reason = set_parameter(args.node, args.name, args.value, args.timeout)
     except TimeoutError as err:
         print(f"feed-axis-sim: error: {err}", file=sys.stderr)
         return 1
@@ -412,6 +413,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("node", help="node name, e.g. axis_controller or /ns/axis_controller")
     sp.add_argument("name", help="dotted parameter name, e.g. controller.kv_per_min")
     sp.add_argument("value", nargs="?", help="new value (read as YAML)")
+    sp.add_argument("--timeout", type=float, default=ANSWER_TIMEOUT_S, metavar="S",
+                    help=f"how long the node may take to appear and to answer (default {ANSWER_TIMEOUT_S:g} s)")
     sp.set_defaults(func=cmd_param)
 
     sp = sub.add_parser("identify", help="identify the values a paper leaves out (servo-axis, ...)")

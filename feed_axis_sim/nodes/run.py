@@ -5,19 +5,19 @@ from __future__ import annotations
 import faulthandler
 import sys
 import time
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Protocol, runtime_checkable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.nodes import stop
-from feed_axis_sim.nodes.suite_node import SuiteNode
 from feed_axis_sim.params import ParameterError
 
-__all__ = ["NODE_TEARDOWN_S", "STOP_GRACE_S", "run_node", "run_nodes"]
+__all__ = ["NODE_TEARDOWN_S", "STOP_GRACE_S", "RunningNode", "run_node", "run_nodes"]
 
 
 #: how long the DDS teardown of a finished node may take before its process leaves [s]
@@ -26,6 +26,23 @@ NODE_TEARDOWN_S = 10.0
 #: [s] after the first SIGINT / SIGTERM of a realtime run, how long its nodes may take to end
 #: it in order (the plant's DONE, the recorder's last messages, ~0.5 s) before they stop at once
 STOP_GRACE_S = 2.0
+
+
+@runtime_checkable
+class RunningNode(Protocol):
+    """A node with a run of its own (the suite's nodes, :class:`~feed_axis_sim.nodes.suite_node.SuiteNode`):
+    it says when it has finished and with which exit code, and closes its outputs on the way out."""
+
+    finished: bool
+    exit_code: int
+    #: done when the node finishes (run_nodes spins until then)
+    finished_future: Future
+
+    def on_stop_request(self) -> bool:
+        """The first stop request: True when the node ends its run in order (it finishes later)."""
+
+    def close_outputs(self) -> None:
+        """Close what the node writes (its bag, its report), before the DDS teardown."""
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -53,7 +70,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         for factory in factories:
             nodes.append(factory())
         # the container's own node has no run
-        suite = [n for n in nodes if isinstance(n, SuiteNode)]
+        suite = [n for n in nodes if isinstance(n, RunningNode)]
         executor = _executor()
         for n in nodes:
             executor.add_node(n)
@@ -82,7 +99,7 @@ def run_nodes(factories: Iterable[Callable[[], Node]], args: list[str] | None = 
         code = exit_codes.OK
     finally:
         for n in nodes:
-            if isinstance(n, SuiteNode):
+            if isinstance(n, RunningNode):
                 n.close_outputs()
         if report is not None:
             report(code)

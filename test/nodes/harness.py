@@ -12,10 +12,14 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["START_TIMEOUT_S", "launch_suite", "node_pid", "stop", "Probe"]
+__all__ = ["START_TIMEOUT_S", "HANG_S", "launch_suite", "node_pid", "stop", "Probe"]
 
 #: how long a suite may take to start on a loaded machine before a test gives up [s]
 START_TIMEOUT_S = 60.0
+#: how long a process may take to end once asked to (or once ended, to hand over its output) before
+#: a test calls it hung [s]: a guard against a hang on a machine loaded many times over, not a timing
+#: requirement (the nodes' own teardown bounds are the launcher's, tested where they are the subject)
+HANG_S = 120.0
 
 
 def launch_suite(config: Path | str, *args: str) -> subprocess.Popen[str]:
@@ -32,7 +36,7 @@ def node_pid(launcher_pid: int, node: str) -> int:
     return int(out.stdout.split()[0])
 
 
-def stop(proc: subprocess.Popen[str], timeout: float = 30.0) -> None:
+def stop(proc: subprocess.Popen[str], timeout: float = HANG_S) -> None:
     """SIGTERM a process still running, SIGKILL it if it does not end within ``timeout``."""
     if proc.poll() is None:
         proc.terminate()
@@ -127,5 +131,5 @@ class Probe:
         if not self.spin_until(lambda: bool(self.clock), timeout, proc):
             err = ""
             if proc is not None and proc.poll() is not None:
-                err = proc.communicate(timeout=30)[1] or ""
+                err = proc.communicate(timeout=HANG_S)[1] or ""
             raise AssertionError(f"the run did not start: {None if proc is None else proc.poll()}\n{err[-4000:]}")

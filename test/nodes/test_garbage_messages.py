@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from harness import START_TIMEOUT_S, Probe, launch_suite
+from harness import HANG_S, Probe, START_TIMEOUT_S, launch_suite
 
 pytestmark = pytest.mark.ros
 
@@ -120,7 +120,7 @@ def test_garbage_on_the_suites_topics_is_dropped_reported_and_never_recorded_as_
     finally:
         if proc.poll() is None:
             proc.kill()
-    out, err = proc.communicate(timeout=30)
+    out, err = proc.communicate(timeout=HANG_S)
     # the suite kept running to the end of its run
     assert proc.returncode == 0, err
     summary = json.loads(out)

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.sim.runtime import STALE_S
-from harness import Probe, launch_suite, node_pid
+from harness import HANG_S, Probe, launch_suite, node_pid
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("own_domain")]    # it SIGKILLs DDS processes
 
@@ -65,7 +65,7 @@ def _kill_during_a_realtime_run(config, tmp_path, node):
     finally:
         if proc.poll() is None:
             proc.kill()
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=HANG_S)
     return proc, err, t_kill, clock_at_kill, events, commands
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness import START_TIMEOUT_S, Probe, launch_suite, stop
+from harness import HANG_S, Probe, START_TIMEOUT_S, launch_suite, stop
 
 pytestmark = pytest.mark.ros
 
@@ -55,7 +55,7 @@ def test_realtime_stamps_are_the_node_clock_equal_across_streams_and_no_clock_is
             probe.spin_until(lambda: proc.poll() is not None, 60)
     finally:
         stop(proc)
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=HANG_S)
     assert proc.returncode == 0, err[-2000:]
     assert clock_publishers and max(clock_publishers) == 0, clock_publishers       # no /clock in realtime
     origin = t0[0]

@@ -190,7 +190,7 @@ def test_the_bag_player_replays_run_status_transient_local_to_a_late_reader(reco
         rclpy.shutdown()
         player.send_signal(signal.SIGINT)
         try:
-            player.wait(timeout=30)
+            player.wait(timeout=HANG_S)
         finally:
             if player.poll() is None:
                 player.kill()

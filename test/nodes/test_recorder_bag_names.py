@@ -23,7 +23,9 @@ def _recorder(record_dir: Path, *extra: str) -> subprocess.Popen:
     from ament_index_python.packages import get_package_prefix
     exe = Path(get_package_prefix("feed_axis_sim")) / "lib/feed_axis_sim/recorder"
     return subprocess.Popen([str(exe), "--ros-args", "--params-file", str(ROOT / "config/servo_axis.yaml"),
-                             "-p", f"record_dir:={record_dir}", *extra],
+                             "-p", f"record_dir:={record_dir}",
+                             # alone, no run comes: it waits as long as the test needs (not the timeout tested)
+                             "-p", f"startup_timeout:={3 * HANG_S}", *extra],
                             env=ros_environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

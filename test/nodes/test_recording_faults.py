@@ -10,6 +10,7 @@ import sys
 import time
 
 import pytest
+from harness import HANG_S
 
 pytestmark = pytest.mark.ros
 
@@ -34,7 +35,7 @@ def test_killed_recorder_leaves_a_bag_that_is_analysed_and_repaired(servo_config
         rec = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "feed_axis_sim.nodes.recorder"],
                              capture_output=True, text=True).stdout.split()[0]
         os.kill(int(rec), signal.SIGKILL)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=HANG_S)
     finally:
         if proc.poll() is None:
             proc.kill()

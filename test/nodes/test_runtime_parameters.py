@@ -12,9 +12,14 @@ from harness import START_TIMEOUT_S, launch_suite, stop
 pytestmark = pytest.mark.ros
 
 
+#: how long a node of the realtime run may take to answer: a guard against a hang on a loaded
+#: machine, not a timing requirement
+ANSWER_S = 60.0
+
+
 def _param(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "param", *args],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run([sys.executable, "-m", "feed_axis_sim.cli", "param", *args, "--timeout", str(ANSWER_S)],
+                          capture_output=True, text=True, timeout=2 * ANSWER_S)
 
 
 def test_gain_change_takes_effect_and_bad_changes_are_refused(servo_config_path):

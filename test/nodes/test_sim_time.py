@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from harness import START_TIMEOUT_S, Probe, launch_suite, stop
+from harness import HANG_S, Probe, START_TIMEOUT_S, launch_suite, stop
 
 pytestmark = pytest.mark.ros
 
@@ -49,7 +49,7 @@ def test_an_external_clock_at_half_speed_drives_a_realtime_run(servo_config_path
                 time.sleep(0.001)
     finally:
         stop(proc)
-    out, err = proc.communicate(timeout=30)
+    out, err = proc.communicate(timeout=HANG_S)
     assert proc.returncode == 0, err
     s = json.loads(out)
     assert s["sim_time_s"] == pytest.approx(1.0)

@@ -16,7 +16,7 @@ import time
 import pytest
 
 from feed_axis_sim.sim.runtime import STALE_S
-from harness import Probe, launch_suite, node_pid
+from harness import HANG_S, Probe, launch_suite, node_pid
 
 pytestmark = pytest.mark.ros
 
@@ -58,4 +58,8 @@ def test_a_stalled_producer_is_detected_and_its_consumer_goes_safe(servo_config_
         if pid is not None:
             os.kill(pid, signal.SIGCONT)
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=30)
+        try:
+            proc.communicate(timeout=HANG_S)
+        finally:
+            if proc.poll() is None:     # hung: not left running into the next test's graph
+                proc.kill()

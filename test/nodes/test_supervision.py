@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from harness import Probe, launch_suite, node_pid
+from harness import HANG_S, Probe, launch_suite, node_pid
 
 pytestmark = pytest.mark.ros
 
@@ -38,7 +38,7 @@ def test_a_dead_or_hung_node_stops_the_run_naming_it(servo_config_path, tmp_path
         pid = node_pid(proc.pid, node)
         t0 = time.monotonic()
         os.kill(pid, how)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=HANG_S)
         detected = time.monotonic() - t0
     finally:
         if proc.poll() is None:
@@ -60,9 +60,13 @@ def test_a_dead_or_hung_node_stops_the_run_naming_it(servo_config_path, tmp_path
 
 def test_sigint_to_the_launcher_stops_everything_with_the_bag_closed(servo_config_path, tmp_path):
     proc = _launch(servo_config_path, tmp_path, "run")
-    _wait_running(proc)
-    proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=30)
+    try:
+        _wait_running(proc)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=HANG_S)
+    finally:
+        if proc.poll() is None:         # hung: not left running into the next test's graph
+            proc.kill()
     assert proc.returncode == 130
     from feed_axis_sim.bag.reader import read_run
     run = read_run(tmp_path / "run")
@@ -118,6 +122,7 @@ def test_a_node_whose_teardown_hangs_leaves_by_itself_after_closing_its_outputs(
     script = '''
 import time
 from rclpy.node import Node
+from rclpy.task import Future
 from feed_axis_sim.nodes import run
 run.NODE_TEARDOWN_S = 1.0
 
@@ -125,6 +130,9 @@ class Hung(Node):
     finished, exit_code = True, 0
     def __init__(self):
         super().__init__("hung_teardown")
+        self.finished_future = Future()
+    def on_stop_request(self):
+        return False
     def close_outputs(self):
         print("outputs closed", flush=True)
     def destroy_node(self):
