@@ -48,7 +48,9 @@ import scipy.linalg
 from feed_axis_sim.models.base import DivergenceError, DriveSignals
 from feed_axis_sim.models.gantry_dynamics import G_NAMES, Q_NAMES, GantryStructure
 from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams
-from feed_axis_sim.typing import FloatArray
+from feed_axis_sim.models.gantry_step import (GEO_FIELDS, STEP_DIVERGED, STEP_NODE_MISSING,
+                                              GantryBinTable, remainder_of_bin, step_once, tcp_parts)
+from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["GantryPlant", "STATE_NAMES", "INPUT_NAMES", "AXES", "phi_functions"]
 
@@ -112,7 +114,8 @@ class GantryPlant:
     grid_accel : float
         Bin width [m/s²] of the axis accelerations that set the guide loads.
     cache_size : int
-        Number of discretisations kept (least recently used dropped).
+        Number of bin operators kept (least recently used dropped); the compiled step keeps
+        the discretisations of up to 1024 bins per step size (:class:`~.gantry_step.GantryBinTable`).
 
     Integrator (:meth:`step`): exponential time differencing of second order (ETD2RK, Cox &
     Matthews 2002). The configuration p = (x2g, z3g, g̈) is binned; per bin the velocity
@@ -152,9 +155,13 @@ class GantryPlant:
         self.grid_position, self.grid_accel = grid_position, grid_accel
         self._bin_size = np.array([grid_position, grid_position, grid_accel, grid_accel, grid_accel])
         self._ops: OrderedDict[tuple[int, ...], _BinOperator] = OrderedDict()
-        self._disc: OrderedDict[tuple[tuple[int, ...], float], tuple[FloatArray, ...]] = OrderedDict()
+        self._tables: dict[float, GantryBinTable] = {}
         self._cache_size = cache_size
         self._v_limit = 100.0       # [m/s] envelope for divergence detection
+        self._step_consts = np.concatenate([self._bin_size, self._a_gain,
+                                            self._a_grav, [self._v_limit]])
+        self._geo = np.array([getattr(params.geometry, f) for f in GEO_FIELDS])
+        self._A4 = tuple(np.ascontiguousarray(m[3]) for m in (self.S.A0, self.S.Ax, self.S.Az))
         # electrics rows of A and B (constant)
         self._A_el = np.zeros((3, 45))
         self._A_el[:, 21:24] = -np.diag(self.ke / self.h_s / self.La)
@@ -277,69 +284,81 @@ class GantryPlant:
         c[21:42] = op.L[:, 45]
         return A, self._B.copy(), c
 
-    def _discretisation(self, node: tuple[int, ...], h: float) -> tuple[FloatArray, ...]:
+    def _discretise(self, node: tuple[int, ...], h: float) -> tuple[FloatArray, ...]:
         """e^{Ah} (45, 45), hφ1 B (45, 3), hφ1 c (45,), and the velocity columns (45, 21) of hφ1 and
-        hφ2 of a bin for step h [s] (cached: a run revisits few bins at one step size)."""
-        key = (node, h)
-        d = self._disc.get(key)
-        if d is not None:
-            self._disc.move_to_end(key)
-            return d
+        hφ2 of a bin for step h [s]."""
         A, B, c = self.linear_part(node)
         P0, P1, P2 = phi_functions(A * h)
         P1 = P1 * h
         P2 = P2 * h
-        d = (P0, P1 @ B, P1 @ c, np.ascontiguousarray(P1[:, 21:42]), np.ascontiguousarray(P2[:, 21:42]))
-        self._disc[key] = d
-        if len(self._disc) > self._cache_size:
-            self._disc.popitem(last=False)
-        return d
+        return P0, P1 @ B, P1 @ c, np.ascontiguousarray(P1[:, 21:42]), np.ascontiguousarray(P2[:, 21:42])
+
+    def bin_table(self, h: float) -> GantryBinTable:
+        """The compiled step's table of the bins visited at plant step h [s] (filled by :meth:`fill_bin`)."""
+        t = self._tables.get(h)
+        if t is None:
+            t = self._tables[h] = GantryBinTable()
+        return t
+
+    def fill_bin(self, node: tuple[int, ...], h: float) -> None:
+        """Put bin ``node``'s matrices at step h into :meth:`bin_table` (the step kernels asked for it)."""
+        op = self.bin_operator(node)
+        Phi, G_u, g_c, P1v, P2v = self._discretise(node, h)
+        self.bin_table(h).add(node, op.p, Phi, G_u, g_c, P1v, P2v, op.Lp, op.Hc)
 
     def _remainder(self, x: FloatArray, op: _BinOperator) -> FloatArray:
-        """z̈(x) - L(p_n)[x; 1] (21,): first-order variation over the bin and Coriolis."""
-        dp = self._p(x) - op.p
-        xe = np.append(x, 1.0)
-        r = dp @ (op.Lp @ xe).reshape(5, 21)
-        cv = (op.Hc @ x[24:42]).reshape(2, 21)
-        out: FloatArray = r - 2.0 * (x[21] * cv[0] + x[23] * cv[1])
+        """z̈(x) - L(p_n)[x; 1] (21,): first-order variation over the bin and Coriolis (the compiled
+        step's remainder, on this bin alone)."""
+        out = np.empty(21)
+        remainder_of_bin(np.asarray(x, dtype=np.float64), self._step_consts, op.p[None], op.Lp.T[None].copy(),
+                         op.Hc.T[None].copy(), out)
         return out
+
+    def run_steps(self, X: FloatArray, U: FloatArray, h: float, n: int, done: IntArray, energy: FloatArray) -> None:
+        """The remaining of n plant steps (``done[0]`` taken) of X (45, 1) with U (3, 1) held, in place,
+        the motoring energy added to ``energy`` (3, 1); missing bins filled as the steps reach them.
+
+        Raises
+        ------
+        DivergenceError
+            If an axis speed leaves ±100 m/s or the state is not finite (X holds that state).
+        """
+        info, node = np.zeros(1, dtype=np.int64), np.zeros(5, dtype=np.int64)
+        while True:
+            t = self.bin_table(h)
+            status = step_once(X, U, h, n, done, energy, self._step_consts, *t.arrays(), info, node)
+            if status == STEP_NODE_MISSING:
+                self.fill_bin(tuple(int(v) for v in node), h)
+                continue
+            if status == STEP_DIVERGED:
+                raise DivergenceError(self.divergence_message(X[:, 0]))
+            return
+
+    def divergence_message(self, x: FloatArray) -> str:
+        """What a diverged state x (45,) says, and what to change."""
+        return (f"gantry diverged (axis speeds {x[21:24]} m/s): lower the velocity-loop "
+                "gains or kv, or shorten the plant step")
 
     def advance(self, x: FloatArray, u: FloatArray, h: float, n: int) -> tuple[FloatArray, FloatArray]:
         """n steps of h with the voltages u (3,) [V] held (one control period of the plant stage).
 
         Returns the state (45,) and the motoring energy of the steps per motor (3,) [J]: the
         integral of max(V i, 0), trapezoidal at the plant step (regenerated energy dissipated)."""
-        p0 = np.maximum(self.electrical_power(x, u), 0.0)
-        e = np.zeros_like(p0)
-        for _ in range(n):
-            x = self.step(x, u, h)
-            p1 = np.maximum(self.electrical_power(x, u), 0.0)
-            e += 0.5 * h * (p0 + p1)
-            p0 = p1
-        return x, e
+        X = np.array(x, dtype=np.float64).reshape(45, 1)
+        E = np.zeros((3, 1))
+        self.run_steps(X, np.asarray(u, dtype=np.float64).reshape(3, 1), h, n, np.zeros(1, dtype=np.int64), E)
+        return X[:, 0].copy(), E[:, 0].copy()
 
     def step(self, x: FloatArray, u: FloatArray, h: float) -> FloatArray:
         """x(t + h) (45,) from x (45,) with the voltages u (3,) [V] held over h [s]: ETD2RK, exact
-        for the linear part of the bin.
+        for the linear part of the bin (the compiled step, :mod:`.gantry_step`).
 
         Raises
         ------
         DivergenceError
             If an axis speed leaves ±100 m/s or the state is not finite.
         """
-        node = self._node(x)
-        Phi, G_u, g_c, P1v, P2v = self._discretisation(node, h)
-        op = self.bin_operator(node)
-        n0 = self._remainder(x, op)
-        a = Phi @ x + G_u @ u + g_c + P1v @ n0
-        x_new = a + P2v @ (self._remainder(a, op) - n0)
-        v = x_new[21:24]
-        if not (abs(v[0]) < self._v_limit and abs(v[1]) < self._v_limit and abs(v[2]) < self._v_limit
-                and math.isfinite(x_new.sum())):
-            raise DivergenceError(
-                f"gantry diverged (axis speeds {v} m/s): lower the velocity-loop "
-                "gains or kv, or shorten the plant step")
-        return x_new
+        return self.advance(x, u, h, 1)[0]
 
     # --- outputs -----------------------------------------------------------------------------
     def load_positions(self, x: FloatArray) -> FloatArray:
@@ -372,8 +391,25 @@ class GantryPlant:
 
     def tcp_actual(self, x: FloatArray) -> FloatArray:
         """Actual TCP [m] (3,) at state x (45,): nominal plus the elastic displacement A4(g) q."""
-        g = x[0:3]
-        return self.S.tcp_nominal(g) + self.S.A(3, g) @ x[3:21]
+        actual: FloatArray = self.tcp_parts(x, np.asarray(x[0:3], dtype=np.float64))[1]
+        return actual
+
+    def tcp_parts(self, x: FloatArray, g_cmd: FloatArray) -> FloatArray:
+        """(3, 3) [m]: the nominal TCP of the commanded axes g_cmd (3,), the actual TCP at state x
+        (45,) and the following part (the nominal TCP at the actual axes minus the commanded
+        one): the monitor's inputs, from the compiled kinematics the batch loop also runs."""
+        out = np.empty((3, 3))
+        A0, Ax, Az = self._A4
+        tcp_parts(np.asarray(x, dtype=np.float64), np.asarray(g_cmd, dtype=np.float64), self._geo, A0, Ax, Az, out)
+        return out
+
+    def tcp_kinematics(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The arrays of :func:`~.gantry_step.tcp_parts`: geometry and A4 = A0 + x2g Ax + z3g Az (3, 18) each."""
+        return self._geo, self._A4[0], self._A4[1], self._A4[2]
+
+    def step_consts(self) -> FloatArray:
+        """The compiled step's constants (bin size, acceleration estimate, speed envelope)."""
+        return self._step_consts
 
     def tcp_deviation(self, x: FloatArray, g_cmd: FloatArray) -> dict[str, FloatArray]:
         """TCP deviation [m] at state x (45,) from the TCP of the commanded axes g_cmd (3,) [m], by part (each (3,)).

@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, Callable, cast
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from feed_axis_sim.basics.timebase import seconds
 
 if TYPE_CHECKING:     # the plant's module is imported when a gantry is built, not with the registry
     from feed_axis_sim.models.gantry_plant import GantryPlant
+    from feed_axis_sim.sim.gantry_batch import GantryBatch
 
 __all__ = ["GantryControllerStage", "GantryMachine", "GantryMonitorStage", "GantrySetpointParams",
            "GantrySetpointStage"]
@@ -43,12 +45,27 @@ class GantrySetpointStage:
     """The gantry's own setpoints: the paper's speed profile on the moving axes, the others held at the start."""
 
     AXES = ("x", "y", "z")
+    #: the samples of the motions sampled last, (parameters, rate) -> samples 0 .. n - 1
+    _kept: "OrderedDict[tuple[Any, ...], list[SetpointSample]]" = OrderedDict()
+    KEPT = 8
 
     def __init__(self, p: GantrySetpointParams, rate_hz: int) -> None:
         from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-        self.start, self.rate_hz = tuple(p.start), rate_hz
+        self.params, self.start, self.rate_hz = p, tuple(p.start), rate_hz
         self.profiles = {"xyz".index(a): PaperSpeedProfile(v=p.v, start=p.start["xyz".index(a)])
                          for a in p.moving}
+
+    def samples(self, n: int) -> list[SetpointSample]:
+        """Samples 0 .. n - 1, as :meth:`sample` gives them. The motion is a pure function of its
+        parameters and rate, so the samples are kept for the next stage of the same motion (the
+        runs of a sweep or a study share them; records are frozen)."""
+        key = (self.params, self.rate_hz)
+        have = self._kept.pop(key, [])
+        have.extend(self.sample(j) for j in range(len(have), n))
+        self._kept[key] = have
+        while len(self._kept) > self.KEPT:
+            self._kept.popitem(last=False)
+        return have[:n]
 
     def sample(self, j: int) -> SetpointSample:
         """Setpoint tick j: position [m], velocity [m/s], acceleration [m/s^2] of X, Y, Z at its stamp."""
@@ -123,9 +140,8 @@ class GantryMonitorStage:
 
     def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
         """Monitor tick ``seq``: actual TCP against the nominal TCP of the setpoint positions [m]."""
-        g_cmd = np.asarray(sp.position, dtype=float)
-        d = self.plant.tcp_deviation(st.x, g_cmd)
-        r = self.monitor.update(self.plant.tcp_nominal(g_cmd), self.plant.tcp_actual(st.x), d["following"])
+        nominal, actual, following = self.plant.tcp_parts(st.x, np.asarray(sp.position, dtype=float))
+        r = self.monitor.update(nominal, actual, following)
         return DeviationSample(st.stamp_ns, seq, **vars(r))
 
 
@@ -191,9 +207,17 @@ class GantryMachine:
         # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
         return PlantStage(cast(Plant, self.plant_model), r.plant_substeps, r.plant_step, self.name, drive)
 
-    def compiled_batch(self, N: int, progress: Any = None) -> None:
-        """No compiled closed loop yet: the batch runs the stages tick by tick."""
-        return None
+    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> GantryBatch | None:
+        """N control ticks through the compiled closed loop (:mod:`.gantry_loop`); None where the
+        drives close the velocity loops (the batch then runs the stages tick by tick)."""
+        from feed_axis_sim.sim.gantry_batch import run_gantry_loop
+        rates = self.cfg.rates
+        if rates.velocity_periods:
+            return None
+        gen, d_sp = self.setpoint_stage(), rates.divider(rates.setpoint_hz)
+        n = (N + d_sp - 1) // d_sp
+        samples = gen.samples(n) if isinstance(gen, GantrySetpointStage) else [gen.sample(j) for j in range(n)]
+        return run_gantry_loop(self, N, samples, progress)
 
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""
