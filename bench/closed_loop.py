@@ -43,6 +43,8 @@ from feed_axis_sim.sim.schedule import run_batch, run_stages  # noqa: E402
 #: machine -> (parameter file, simulated seconds per run)
 MACHINES = {"servo_axis": ("servo_axis.yaml", 1.0), "stepper_stage": ("stepper_stage.yaml", 0.05),
             "gantry": ("gantry.yaml", 0.3)}
+#: machine -> its compiled loop's module, where it is not the servo's
+LOOPS = {"gantry": "gantry_loop"}
 
 
 def line(name: str, value: float, unit: str, base: float, base_unit: str = "", note: str = "") -> None:
@@ -93,7 +95,7 @@ def bench_closed_loop(name: str, smoke: bool, repeat: int) -> None:
     compiled = ref.batch is not None
     line(f"batch_closed_loop_{name}", t_loop / N * 1e6, "us/tick", t_plant / N * 1e6,
          note=f"  [{N} ticks, {rates.plant_substeps} plant steps each; "
-         f"{'compiled loop (sim/servo_loop)' if compiled else 'stages tick by tick (no compiled loop yet)'}; "
+         f"{'compiled loop (sim/' + LOOPS.get(name, 'servo_loop') + ')' if compiled else 'stages tick by tick (no compiled loop yet)'}; "
          "baseline: the plant's own integrator over the same plant steps in one call; the plant stage's "
          f"advance per tick (commands replayed) costs {t_stage / N * 1e6:.3g} us/tick; target ratio <= 2]")
 

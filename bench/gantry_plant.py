@@ -137,7 +137,7 @@ def main() -> None:
         e, eg = errors(fresh, X, ref_tcp, ref_g)
         res[h] = (wall_cold, e)
         print(f"plant h = {1e3 * h:.2f} ms: {1e6 * wall_cold / n:.0f} us per 1 ms period cold cache "
-              f"({1e6 * wall_cold / (n * round(T_CTRL / h)):.0f} us/step, {len(fresh._disc)} bins), "
+              f"({1e6 * wall_cold / (n * round(T_CTRL / h)):.0f} us/step, {fresh.bin_table(h).count} bins), "
               f"{1e6 * wall_warm / n:.0f} us warm; TCP error {e:.2e} rel, axis error {1e9 * eg:.2f} nm")
     wall_p, e_p = res[1e-3]
     if args.plant_only:

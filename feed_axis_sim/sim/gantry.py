@@ -46,7 +46,7 @@ class GantrySetpointStage:
 
     AXES = ("x", "y", "z")
     #: the samples of the motions sampled last, (parameters, rate) -> samples 0 .. n - 1
-    _kept: "OrderedDict[tuple[Any, ...], list[SetpointSample]]" = OrderedDict()
+    _kept: "OrderedDict[tuple[Any, ...], tuple[list[SetpointSample], np.ndarray]]" = OrderedDict()
     KEPT = 8
 
     def __init__(self, p: GantrySetpointParams, rate_hz: int) -> None:
@@ -59,13 +59,25 @@ class GantrySetpointStage:
         """Samples 0 .. n - 1, as :meth:`sample` gives them. The motion is a pure function of its
         parameters and rate, so the samples are kept for the next stage of the same motion (the
         runs of a sweep or a study share them; records are frozen)."""
+        return self._kept_samples(n)[0][:n]
+
+    def columns(self, n: int) -> np.ndarray:
+        """(n, 3, 3, 1) position, velocity, acceleration (second index) of X, Y, Z of samples
+        0 .. n - 1 (the compiled loop's input), kept with the samples; read-only."""
+        return self._kept_samples(n)[1][:n]
+
+    def _kept_samples(self, n: int) -> tuple[list[SetpointSample], np.ndarray]:
         key = (self.params, self.rate_hz)
-        have = self._kept.pop(key, [])
-        have.extend(self.sample(j) for j in range(len(have), n))
-        self._kept[key] = have
+        have, cols = self._kept.pop(key, ([], np.zeros((0, 3, 3, 1))))
+        if len(have) < n:
+            from feed_axis_sim.sim.gantry_batch import gantry_setpoint_columns
+            new = [self.sample(j) for j in range(len(have), n)]
+            have, cols = have + new, np.concatenate([cols, gantry_setpoint_columns(new)])
+            cols.flags.writeable = False
+        self._kept[key] = (have, cols)
         while len(self._kept) > self.KEPT:
             self._kept.popitem(last=False)
-        return have[:n]
+        return have, cols
 
     def sample(self, j: int) -> SetpointSample:
         """Setpoint tick j: position [m], velocity [m/s], acceleration [m/s^2] of X, Y, Z at its stamp."""
@@ -216,19 +228,20 @@ class GantryMachine:
             return None
         gen, d_sp = self.setpoint_stage(), rates.divider(rates.setpoint_hz)
         n = (N + d_sp - 1) // d_sp
-        samples = gen.samples(n) if isinstance(gen, GantrySetpointStage) else [gen.sample(j) for j in range(n)]
-        return run_gantry_loop(self, N, samples, progress)
+        if isinstance(gen, GantrySetpointStage):
+            return run_gantry_loop(self, N, gen.samples(n), progress, gen.columns(n))
+        return run_gantry_loop(self, N, [gen.sample(j) for j in range(n)], progress)
 
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)
 
     def warm_up_realtime(self) -> None:
-        """Fill the plant's cache of bin discretisations along this run's own move: a batch
+        """Fill the plant's table of bin discretisations along this run's own move: a batch
         run of the machine, results dropped. A bin costs milliseconds to discretise and the
-        paper's move crosses hundreds, which a 4 ms realtime period cannot absorb; warm, a
-        plant step costs about 0.2 ms. The cache holds a function of the bin alone: the run's
-        numbers do not change."""
+        paper's move crosses about a hundred, which a realtime period cannot absorb; warm, a
+        plant step costs a few microseconds (the compiled step, :mod:`~feed_axis_sim.models.gantry_step`).
+        The table holds functions of the bin alone: the run's numbers do not change."""
         from feed_axis_sim.sim.schedule import run_batch
         run_batch(self, keep=False)
 

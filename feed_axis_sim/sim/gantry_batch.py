@@ -6,6 +6,7 @@ a run whose records nobody reads pays for none.
 """
 from __future__ import annotations
 
+import itertools
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -134,8 +135,8 @@ class GantryBatch:
 def gantry_setpoint_columns(samples: list[Any]) -> np.ndarray:
     """(n, 3, 3, 1) position, velocity, acceleration (second index) of axes X, Y, Z of the
     setpoint records: the loop's input."""
-    cols = np.array([(s.position, s.velocity, s.acceleration) for s in samples], dtype=np.float64)
-    return np.ascontiguousarray(cols.reshape(len(samples), 3, 3, 1))
+    flat = itertools.chain.from_iterable(s.position + s.velocity + s.acceleration for s in samples)
+    return np.fromiter(flat, dtype=np.float64, count=9 * len(samples)).reshape(len(samples), 3, 3, 1)
 
 
 def gantry_law(machine: Any, T: float) -> CascadeParams:
@@ -145,16 +146,17 @@ def gantry_law(machine: Any, T: float) -> CascadeParams:
                             [a.i_max for a in d])
 
 
-def run_gantry_loop(machine: Any, N: int, samples: list[Any],
-                    progress: Callable[[int, int], None] | None = None) -> GantryBatch:
+def run_gantry_loop(machine: Any, N: int, samples: list[Any], progress: Callable[[int, int], None] | None = None,
+                    columns: np.ndarray | None = None) -> GantryBatch:
     """N control ticks of a gantry machine (:class:`~.gantry.GantryMachine`) through the compiled
     loop, with its monitor and command delay, on the setpoint stage's ``samples`` (at least one
-    per setpoint tick)."""
+    per setpoint tick; ``columns`` their :func:`gantry_setpoint_columns` where the stage keeps them)."""
     rates = machine.cfg.rates
     d_sp, d_mon = rates.divider(rates.setpoint_hz), rates.divider(rates.monitor_hz)
     plant = machine.plant_model
     loop = GantryLoop(plant, gantry_law(machine, rates.control_period), rates.plant_substeps, rates.plant_step,
                       rates.command_delay_ticks, d_sp, d_mon, machine.monitor.tolerance)
-    res = loop.run(gantry_setpoint_columns(samples), N, chunk=1000, progress=progress)
+    sp = gantry_setpoint_columns(samples) if columns is None else columns
+    res = loop.run(sp, N, chunk=1000, progress=progress)
     return GantryBatch(machine.name, samples, res, plant, res.ticks, d_sp, d_mon, rates.control_hz,
                        machine.monitor.tolerance)
