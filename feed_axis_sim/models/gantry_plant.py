@@ -49,7 +49,7 @@ from feed_axis_sim.models.base import DivergenceError, DriveSignals
 from feed_axis_sim.models.gantry_dynamics import G_NAMES, Q_NAMES, GantryStructure
 from feed_axis_sim.models.gantry_params import GantryDrives, GantryParams
 from feed_axis_sim.models.gantry_step import (GEO_FIELDS, STEP_DIVERGED, STEP_NODE_MISSING,
-                                              GantryBinTable, remainder_of_bin, step_once, tcp_parts)
+                                              GantryBinTable, remainder_of_bin, slot_row, step_once, tcp_parts)
 from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["GantryPlant", "STATE_NAMES", "INPUT_NAMES", "AXES", "phi_functions"]
@@ -310,8 +310,9 @@ class GantryPlant:
         """z̈(x) - L(p_n)[x; 1] (21,): first-order variation over the bin and Coriolis (the compiled
         step's remainder, on this bin alone)."""
         out = np.empty(21)
-        remainder_of_bin(np.asarray(x, dtype=np.float64), self._step_consts, op.p[None], op.Lp.T[None].copy(),
-                         op.Hc.T[None].copy(), out)
+        z45, z21 = np.zeros((45, 45)), np.zeros((45, 21))
+        d = slot_row(op.p, z45, np.zeros((45, 3)), np.zeros(45), z21, z21, op.Lp, op.Hc)
+        remainder_of_bin(np.asarray(x, dtype=np.float64), self._step_consts, d, out)
         return out
 
     def run_steps(self, X: FloatArray, U: FloatArray, h: float, n: int, done: IntArray, energy: FloatArray) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["GantryBinTable", "STEP_DONE", "STEP_NODE_MISSING", "STEP_DIVERGED", "steps_row", "step_once",
-           "tcp_parts", "remainder_of_bin", "GEO_FIELDS", "CONSTS_SIZE"]
+           "tcp_parts", "remainder_of_bin", "slot_row", "GEO_FIELDS", "CONSTS_SIZE", "SLOT_SIZE"]
 
 #: status of the step kernels (the ball-screw axis's codes)
 STEP_DONE, STEP_NODE_MISSING, STEP_DIVERGED = 0, 1, 2
@@ -35,14 +35,30 @@ CONSTS_SIZE = 12
 _N, _NV = 45, 21
 
 
+#: offsets of a slot's entries in :attr:`GantryBinTable.data`: centre p (5), Φᵀ (45 x 45), Γ_uᵀ (3 x 45),
+#: Γ_c (45), hφ1ᵀ and hφ2ᵀ of the velocity columns (21 x 45 each), ∂L/∂pᵀ (46 x 105), Hcᵀ (18 x 42)
+_PC = 0
+_PHI = _PC + 5
+_GU = _PHI + _N * _N
+_GC = _GU + 3 * _N
+_P1 = _GC + _N
+_P2 = _P1 + _NV * _N
+_LP = _P2 + _NV * _N
+_HC = _LP + (_N + 1) * 5 * _NV
+SLOT_SIZE = _HC + (_NV - 3) * 2 * _NV
+
+
 class GantryBinTable:
     """The ETD2 matrices of the bins a run visited, at one plant step h, for the compiled step.
 
-    Per slot: the bin's indices, its centre p (5,), Φᵀ (45, 45), Γ_uᵀ (3, 45), Γ_c (45,), the
-    velocity columns of hφ1 and hφ2 transposed (21, 45), the variation ∂L/∂p stacked and
-    transposed (46, 105) and the Coriolis coefficients transposed (18, 42). ``index`` is the
-    hash table of the slots (-1: empty). A full table of ``max_slots`` is cleared: its
-    entries are functions of their bins, so refilling gives the same numbers.
+    Per slot: the bin's indices (``keys``) and one row of ``data`` (offsets ``_PC`` ..): its
+    centre p (5,), Φᵀ (45, 45), Γ_uᵀ (3, 45), Γ_c (45,), the velocity columns of hφ1 and hφ2
+    transposed (21, 45), the variation ∂L/∂p stacked and transposed (46, 105) and the Coriolis
+    coefficients transposed (18, 42), flattened: every product of the step runs along
+    contiguous memory, and the kernels take few arguments (a call's cost in a node is its
+    dispatch). ``index`` is the hash table of the slots (-1: empty). A full table of
+    ``max_slots`` is cleared: its entries are functions of their bins, so refilling gives the
+    same numbers.
     """
 
     def __init__(self, capacity: int = 64, max_slots: int = 1024) -> None:
@@ -52,14 +68,7 @@ class GantryBinTable:
 
     def _alloc(self, cap: int) -> None:
         self.keys = np.zeros((cap, 5), dtype=np.int64)
-        self.pc = np.zeros((cap, 5))
-        self.PhiT = np.zeros((cap, _N, _N))
-        self.GuT = np.zeros((cap, 3, _N))
-        self.gc = np.zeros((cap, _N))
-        self.P1T = np.zeros((cap, _NV, _N))
-        self.P2T = np.zeros((cap, _NV, _N))
-        self.LpT = np.zeros((cap, _N + 1, 5 * _NV))
-        self.HcT = np.zeros((cap, _NV - 3, 2 * _NV))
+        self.data = np.zeros((cap, SLOT_SIZE))
         self.index = np.full(4 * cap, -1, dtype=np.int64)
 
     @property
@@ -67,11 +76,9 @@ class GantryBinTable:
         """Slots allocated."""
         return int(self.keys.shape[0])
 
-    def arrays(self) -> tuple[IntArray, IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-                              FloatArray, FloatArray, FloatArray]:
-        """index, keys, pc, Φᵀ, Γ_uᵀ, Γ_c, hφ1ᵀ, hφ2ᵀ, ∂Lᵀ, Hcᵀ: the kernels' arguments."""
-        return (self.index, self.keys, self.pc, self.PhiT, self.GuT, self.gc, self.P1T, self.P2T, self.LpT,
-                self.HcT)
+    def arrays(self) -> tuple[IntArray, IntArray, FloatArray]:
+        """index, keys, data: the kernels' arguments."""
+        return self.index, self.keys, self.data
 
     def add(self, node: tuple[int, ...], pc: FloatArray, Phi: FloatArray, G_u: FloatArray, g_c: FloatArray,
             P1v: FloatArray, P2v: FloatArray, Lp: FloatArray, Hc: FloatArray) -> None:
@@ -84,20 +91,23 @@ class GantryBinTable:
                 self._grow(min(2 * self.capacity, self.max_slots))
         s = self.count
         self.keys[s] = node
-        self.pc[s], self.PhiT[s], self.GuT[s], self.gc[s] = pc, Phi.T, G_u.T, g_c
-        self.P1T[s], self.P2T[s], self.LpT[s], self.HcT[s] = P1v.T, P2v.T, Lp.T, Hc.T
+        self.data[s] = slot_row(pc, Phi, G_u, g_c, P1v, P2v, Lp, Hc)
         self.count += 1
         _insert(self.index, self.keys[s], s)
 
     def _grow(self, cap: int) -> None:
-        old = (self.keys, self.pc, self.PhiT, self.GuT, self.gc, self.P1T, self.P2T, self.LpT, self.HcT)
-        n = self.count
+        keys, data, n = self.keys, self.data, self.count
         self._alloc(cap)
-        for new, a in zip((self.keys, self.pc, self.PhiT, self.GuT, self.gc, self.P1T, self.P2T, self.LpT,
-                           self.HcT), old):
-            new[:n] = a[:n]
+        self.keys[:n], self.data[:n] = keys[:n], data[:n]
         for s in range(n):
             _insert(self.index, self.keys[s], s)
+
+
+def slot_row(pc: FloatArray, Phi: FloatArray, G_u: FloatArray, g_c: FloatArray, P1v: FloatArray, P2v: FloatArray,
+             Lp: FloatArray, Hc: FloatArray) -> FloatArray:
+    """A bin's entries as one row of :attr:`GantryBinTable.data` (SLOT_SIZE,)."""
+    return np.concatenate([np.ravel(pc), Phi.T.ravel(), G_u.T.ravel(), np.ravel(g_c), P1v.T.ravel(), P2v.T.ravel(),
+                           Lp.T.ravel(), Hc.T.ravel()])
 
 
 @numba.njit(cache=True)
@@ -141,27 +151,31 @@ def _config(x: FloatArray, c: FloatArray, p: FloatArray) -> None:
 
 
 @numba.njit(cache=True)
-def _remainder(x: FloatArray, s: int, c: FloatArray, pc: FloatArray, LpT: FloatArray, HcT: FloatArray,
-               p: FloatArray, y: FloatArray, cv: FloatArray, out: FloatArray) -> None:
-    """z̈(x) - L(p_n)[x; 1] (21,) into ``out``: first-order variation over bin s and Coriolis.
-    p (5,), y (105,), cv (42,) are scratch."""
+def _remainder(x: FloatArray, d: FloatArray, c: FloatArray, p: FloatArray, y: FloatArray, cv: FloatArray,
+               out: FloatArray) -> None:
+    """z̈(x) - L(p_n)[x; 1] (21,) into ``out``: first-order variation over the bin of the slot row
+    d and Coriolis. p (5,), y (105,), cv (42,) are scratch."""
     _config(x, c, p)
-    for i in range(5 * _NV):
-        y[i] = LpT[s, _N, i]                       # the column of the constant 1
+    m = 5 * _NV
+    base = _LP + _N * m
+    for i in range(m):
+        y[i] = d[base + i]                         # the column of the constant 1
     for k in range(_N):
         xk = x[k]
-        for i in range(5 * _NV):
-            y[i] += LpT[s, k, i] * xk
+        base = _LP + k * m
+        for i in range(m):
+            y[i] += d[base + i] * xk
     for i in range(2 * _NV):
         cv[i] = 0.0
     for q in range(_NV - 3):
         vq = x[24 + q]
+        base = _HC + q * 2 * _NV
         for i in range(2 * _NV):
-            cv[i] += HcT[s, q, i] * vq
+            cv[i] += d[base + i] * vq
     for i in range(_NV):
         out[i] = 0.0
     for j in range(5):
-        dp = p[j] - pc[s, j]
+        dp = p[j] - d[_PC + j]
         for i in range(_NV):
             out[i] += dp * y[j * _NV + i]
     for i in range(_NV):
@@ -169,43 +183,43 @@ def _remainder(x: FloatArray, s: int, c: FloatArray, pc: FloatArray, LpT: FloatA
 
 
 @numba.njit(cache=True)
-def remainder_of_bin(x: FloatArray, c: FloatArray, pc: FloatArray, LpT: FloatArray, HcT: FloatArray,
-                     out: FloatArray) -> None:
-    """The step's remainder (21,) at x (45,) in the one bin of pc (1, 5), LpT (1, 46, 105),
-    HcT (1, 18, 42) (a reference for tests of the linearisation)."""
-    _remainder(x, 0, c, pc, LpT, HcT, np.empty(5), np.empty(5 * _NV), np.empty(2 * _NV), out)
+def remainder_of_bin(x: FloatArray, c: FloatArray, d: FloatArray, out: FloatArray) -> None:
+    """The step's remainder (21,) at x (45,) in the bin of the slot row d (:func:`slot_row`; a
+    reference for tests of the linearisation)."""
+    _remainder(x, d, c, np.empty(5), np.empty(5 * _NV), np.empty(2 * _NV), out)
 
 
 @numba.njit(cache=True)
-def _etd2(x: FloatArray, u0: float, u1: float, u2: float, s: int, c: FloatArray, pc: FloatArray, PhiT: FloatArray,
-          GuT: FloatArray, gc: FloatArray, P1T: FloatArray, P2T: FloatArray, LpT: FloatArray, HcT: FloatArray,
+def _etd2(x: FloatArray, u0: float, u1: float, u2: float, d: FloatArray, c: FloatArray,
           a: FloatArray, n0: FloatArray, n1: FloatArray, p: FloatArray, y: FloatArray, cv: FloatArray) -> None:
-    """ETD2RK in place on x (45,) in bin s: a = Φx + Γ_u u + Γ_c + hφ1 n(x), x+ = a + hφ2 (n(a) - n(x))."""
-    _remainder(x, s, c, pc, LpT, HcT, p, y, cv, n0)
+    """ETD2RK in place on x (45,) in the bin of slot row d: a = Φx + Γ_u u + Γ_c + hφ1 n(x),
+    x+ = a + hφ2 (n(a) - n(x))."""
+    _remainder(x, d, c, p, y, cv, n0)
     for i in range(_N):
-        a[i] = gc[s, i] + GuT[s, 0, i] * u0 + GuT[s, 1, i] * u1 + GuT[s, 2, i] * u2
+        a[i] = d[_GC + i] + d[_GU + i] * u0 + d[_GU + _N + i] * u1 + d[_GU + 2 * _N + i] * u2
     for j in range(_N):
         xj = x[j]
+        base = _PHI + j * _N
         for i in range(_N):
-            a[i] += PhiT[s, j, i] * xj
+            a[i] += d[base + i] * xj
     for q in range(_NV):
         nq = n0[q]
+        base = _P1 + q * _N
         for i in range(_N):
-            a[i] += P1T[s, q, i] * nq
-    _remainder(a, s, c, pc, LpT, HcT, p, y, cv, n1)
+            a[i] += d[base + i] * nq
+    _remainder(a, d, c, p, y, cv, n1)
     for i in range(_N):
         x[i] = a[i]
     for q in range(_NV):
         dq = n1[q] - n0[q]
+        base = _P2 + q * _N
         for i in range(_N):
-            x[i] += P2T[s, q, i] * dq
+            x[i] += d[base + i] * dq
 
 
 @numba.njit(cache=True)
 def steps_row(X: FloatArray, r: int, U: FloatArray, h: float, n_steps: int, done: IntArray, energy: FloatArray,
-              c: FloatArray, index: IntArray, keys: IntArray, pc: FloatArray, PhiT: FloatArray, GuT: FloatArray,
-              gc: FloatArray, P1T: FloatArray, P2T: FloatArray, LpT: FloatArray, HcT: FloatArray, info: IntArray,
-              x: FloatArray, a: FloatArray, n0: FloatArray, n1: FloatArray, p: FloatArray, y: FloatArray,
+              c: FloatArray, index: IntArray, keys: IntArray, data: FloatArray, info: IntArray, x: FloatArray, a: FloatArray, n0: FloatArray, n1: FloatArray, p: FloatArray, y: FloatArray,
               cv: FloatArray, node: IntArray) -> int:
     """Row r's remaining steps (``done[r]`` of ``n_steps`` taken) with the voltages U[:, r] held,
     each in the bin of its state before the step, in place in X (45, R); the motoring energy of
@@ -233,7 +247,7 @@ def steps_row(X: FloatArray, r: int, U: FloatArray, h: float, n_steps: int, done
         if s < 0:
             status = STEP_NODE_MISSING
             break
-        _etd2(x, u0, u1, u2, s, c, pc, PhiT, GuT, gc, P1T, P2T, LpT, HcT, a, n0, n1, p, y, cv)
+        _etd2(x, u0, u1, u2, data[s], c, a, n0, n1, p, y, cv)
         done[r] += 1
         q0, q1, q2 = max(u0 * x[42], 0.0), max(u1 * x[43], 0.0), max(u2 * x[44], 0.0)
         e0 += 0.5 * h * (p0 + q0)
@@ -255,12 +269,9 @@ def steps_row(X: FloatArray, r: int, U: FloatArray, h: float, n_steps: int, done
 
 @numba.njit(cache=True)
 def step_once(X: FloatArray, U: FloatArray, h: float, n_steps: int, done: IntArray, energy: FloatArray,
-              c: FloatArray, index: IntArray, keys: IntArray, pc: FloatArray, PhiT: FloatArray, GuT: FloatArray,
-              gc: FloatArray, P1T: FloatArray, P2T: FloatArray, LpT: FloatArray, HcT: FloatArray, info: IntArray,
-              node: IntArray) -> int:
+              c: FloatArray, index: IntArray, keys: IntArray, data: FloatArray, info: IntArray, node: IntArray) -> int:
     """:func:`steps_row` of one row (X (45, 1), U (3, 1), energy (3, 1)) with its own scratch."""
-    return steps_row(X, 0, U, h, n_steps, done, energy, c, index, keys, pc, PhiT, GuT, gc, P1T, P2T, LpT, HcT,
-                     info, np.empty(_N), np.empty(_N), np.empty(_NV), np.empty(_NV), np.empty(5), np.empty(5 * _NV),
+    return steps_row(X, 0, U, h, n_steps, done, energy, c, index, keys, data, info, np.empty(_N), np.empty(_N), np.empty(_NV), np.empty(_NV), np.empty(5), np.empty(5 * _NV),
                      np.empty(2 * _NV), node)
 
 

@@ -83,9 +83,7 @@ def _monitor(r: int, m: int, tcp: FloatArray, tol: float, mon: FloatArray, mon_n
 @numba.njit(cache=True)
 def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray, node: IntArray,
           P: FloatArray, T: float, delay: int, d_sp: int, d_mon: int, tol: float, SP: FloatArray,
-          h: float, sub: int, c: FloatArray, index: IntArray, keys: IntArray, pc: FloatArray, PhiT: FloatArray,
-          GuT: FloatArray, gc: FloatArray, P1T: FloatArray, P2T: FloatArray, LpT: FloatArray, HcT: FloatArray,
-          geo: FloatArray, A0: FloatArray, Ax: FloatArray, Az: FloatArray, h_s: FloatArray,
+          h: float, sub: int, c: FloatArray, index: IntArray, keys: IntArray, data: FloatArray, geo: FloatArray, A0: FloatArray, Ax: FloatArray, Az: FloatArray, h_s: FloatArray,
           X: FloatArray, integ: FloatArray, applied: FloatArray, energy: FloatArray, e_period: FloatArray,
           vbuf: FloatArray, sp_hold: FloatArray, held: FloatArray, has_held: BoolArray,
           mon: FloatArray, mon_n: IntArray, mon_last: FloatArray, mon_has: BoolArray, counts: IntArray,
@@ -154,8 +152,8 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray, node: IntArray
         for r in range(R):
             if done[r] >= sub:
                 continue
-            status = steps_row(X, r, applied, h, sub, done, e_period, c, index, keys, pc, PhiT, GuT, gc, P1T, P2T,
-                               LpT, HcT, info, x, a, n0, n1, p, y, cv, node)
+            status = steps_row(X, r, applied, h, sub, done, e_period, c, index, keys, data, info, x, a, n0, n1, p,
+                               y, cv, node)
             if status == STEP_DIVERGED:
                 info[0], info[1] = r, k
             if status != STEP_DONE:
