@@ -45,7 +45,11 @@ _P1 = _GC + _N
 _P2 = _P1 + _NV * _N
 _LP = _P2 + _NV * _N
 _HC = _LP + (_N + 1) * 5 * _NV
-SLOT_SIZE = _HC + (_NV - 3) * 2 * _NV
+#: per state column of ∂L/∂p, how many of its 105 rows (p-major) to sum: past the last non-zero
+#: one every term is an exact zero (the g columns of L are zero; the accelerations vary only K and
+#: the offset), so the step skips them and computes the same numbers
+_LPN = _HC + (_NV - 3) * 2 * _NV
+SLOT_SIZE = _LPN + _N
 
 
 class GantryBinTable:
@@ -106,8 +110,11 @@ class GantryBinTable:
 def slot_row(pc: FloatArray, Phi: FloatArray, G_u: FloatArray, g_c: FloatArray, P1v: FloatArray, P2v: FloatArray,
              Lp: FloatArray, Hc: FloatArray) -> FloatArray:
     """A bin's entries as one row of :attr:`GantryBinTable.data` (SLOT_SIZE,)."""
+    LpT = np.asarray(Lp).T
+    rows = [LpT[k].nonzero()[0] for k in range(_N)]
+    ends = np.array([r[-1] + 1 if r.size else 0 for r in rows], dtype=np.float64)
     return np.concatenate([np.ravel(pc), Phi.T.ravel(), G_u.T.ravel(), np.ravel(g_c), P1v.T.ravel(), P2v.T.ravel(),
-                           Lp.T.ravel(), Hc.T.ravel()])
+                           LpT.ravel(), Hc.T.ravel(), ends])
 
 
 @numba.njit(cache=True)
@@ -163,7 +170,7 @@ def _remainder(x: FloatArray, d: FloatArray, c: FloatArray, p: FloatArray, y: Fl
     for k in range(_N):
         xk = x[k]
         base = _LP + k * m
-        for i in range(m):
+        for i in range(int(d[_LPN + k])):
             y[i] += d[base + i] * xk
     for i in range(2 * _NV):
         cv[i] = 0.0
