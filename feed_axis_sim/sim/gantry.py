@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Callable, cast
 
 import numpy as np
 
-from feed_axis_sim.control.cascade import CascadeController
+from feed_axis_sim.control.cascade import CascadeController, CascadeParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.models.base import Plant
@@ -184,6 +184,7 @@ class GantryMachine:
         self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
         self.duration = run_duration(self, 2.5)   # the paper's motion ends at 2.0 s
         self._plant: GantryPlant | None = None
+        self._law: CascadeParams | None = None
 
     @property
     def plant_model(self) -> GantryPlant:
@@ -231,6 +232,14 @@ class GantryMachine:
         if isinstance(gen, GantrySetpointStage):
             return run_gantry_loop(self, N, gen.samples(n), progress, gen.columns(n))
         return run_gantry_loop(self, N, [gen.sample(j) for j in range(n)], progress)
+
+    def control_law(self) -> CascadeParams:
+        """The three axes' control law at the control period (columns X, Y, Z), built once: the
+        compiled loop's (each controller stage builds its own controllers)."""
+        if self._law is None:
+            from feed_axis_sim.sim.gantry_batch import gantry_law
+            self._law = gantry_law(self, self.cfg.rates.control_period)
+        return self._law
 
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""

@@ -154,7 +154,7 @@ def run_gantry_loop(machine: Any, N: int, samples: list[Any], progress: Callable
     rates = machine.cfg.rates
     d_sp, d_mon = rates.divider(rates.setpoint_hz), rates.divider(rates.monitor_hz)
     plant = machine.plant_model
-    loop = GantryLoop(plant, gantry_law(machine, rates.control_period), rates.plant_substeps, rates.plant_step,
+    loop = GantryLoop(plant, machine.control_law(), rates.plant_substeps, rates.plant_step,
                       rates.command_delay_ticks, d_sp, d_mon, machine.monitor.tolerance)
     sp = gantry_setpoint_columns(samples) if columns is None else columns
     res = loop.run(sp, N, chunk=1000, progress=progress)

@@ -93,13 +93,6 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray, node: IntArray
     the plant's steps, ``done[r]`` of ``sub`` taken). Returns STEP_DONE, STEP_NODE_MISSING
     (bin in ``node``) or STEP_DIVERGED (row in info[0], tick in info[1])."""
     n, R = X.shape[0], X.shape[1]
-    x = np.empty(n)
-    a = np.empty(n)
-    n0 = np.empty(21)
-    n1 = np.empty(21)
-    p = np.empty(5)
-    y = np.empty(105)
-    cv = np.empty(42)
     xr = np.empty(n)
     g_cmd = np.empty(3)
     tcp = np.empty((3, 3))
@@ -152,8 +145,9 @@ def _loop(k1: int, pos: IntArray, done: IntArray, info: IntArray, node: IntArray
         for r in range(R):
             if done[r] >= sub:
                 continue
-            status = steps_row(X, r, applied, h, sub, done, e_period, c, index, keys, data, info, x, a, n0, n1, p,
-                               y, cv, node)
+            # scratch of its own: arrays the compiler sees allocated it can vectorise the step over
+            status = steps_row(X, r, applied, h, sub, done, e_period, c, index, keys, data, info, np.empty(n),
+                               np.empty(n), np.empty(21), np.empty(21), np.empty(5), np.empty(105), np.empty(42), node)
             if status == STEP_DIVERGED:
                 info[0], info[1] = r, k
             if status != STEP_DONE:
