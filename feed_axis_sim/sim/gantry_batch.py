@@ -7,12 +7,13 @@ a run whose records nobody reads pays for none.
 from __future__ import annotations
 
 import itertools
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.basics.timebase import period_ns
+from feed_axis_sim.sim.loop_records import ScheduledRecords
 from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.models.gantry_plant import GantryPlant
 from feed_axis_sim.sim.gantry_loop import GantryLoop, GantryLoopResult
@@ -23,7 +24,7 @@ __all__ = ["GantryBatch", "run_gantry_loop", "gantry_setpoint_columns", "CHANNEL
 CHANNELS = ("V_x", "V_y", "V_z")
 
 
-class GantryBatch:
+class GantryBatch(ScheduledRecords):
     """The records of one gantry batch run, built per topic on first use.
 
     Parameters
@@ -49,10 +50,6 @@ class GantryBatch:
         self.tolerance = tolerance
         #: why the run stopped early (its records run up to that tick)
         self.error: Exception | None = res.error
-
-    def setpoint(self) -> list[Any]:
-        """The setpoint records of the run's setpoint ticks."""
-        return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
 
     def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
         """State record k of every control tick (``PlantStage.observe``'s numbers), k = lo .. hi - 1."""
@@ -109,27 +106,6 @@ class GantryBatch:
                               "cols": {"deviation": mon[:, 2].copy(), "tolerance": np.full(n_m, self.tolerance),
                                        "breach": r.breach[:n_m, 0].astype(float)}},
         }
-
-    def state_at(self, k: int) -> StateSample:
-        """State record k alone."""
-        return self.state(k, k + 1)[0]
-
-    def records(self, topic: str) -> list[Any]:
-        """The records of ``topic`` (setpoint, state, command, tcp_deviation)."""
-        build: Callable[[], list[Any]] = getattr(self, topic)
-        return build()
-
-    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
-        """(topic, record) of every sample in the schedule's order: per control tick the
-        setpoint (at setpoint ticks), the state, the command, the deviation (at monitor ticks)."""
-        sp, st, cmd, dev = self.setpoint(), self.state(), self.command(), self.tcp_deviation()
-        for k in range(self.N):
-            if k % self.d_sp == 0:
-                yield "setpoint", sp[k // self.d_sp]
-            yield "state", st[k]
-            yield "command", cmd[k]
-            if k % self.d_mon == 0:
-                yield "tcp_deviation", dev[k // self.d_mon]
 
 
 def gantry_setpoint_columns(samples: list[Any]) -> np.ndarray:

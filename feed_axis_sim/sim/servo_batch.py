@@ -6,7 +6,7 @@ a run whose records nobody reads pays for none.
 """
 from __future__ import annotations
 
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 
@@ -14,11 +14,12 @@ from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.sim.servo_loop import ServoLoop, ServoLoopResult
 from feed_axis_sim.basics.timebase import period_ns
+from feed_axis_sim.sim.loop_records import ScheduledRecords
 
 __all__ = ["ServoBatch", "run_servo_loop"]
 
 
-class ServoBatch:
+class ServoBatch(ScheduledRecords):
     """The records of one servo-axis batch run, built per topic on first use.
 
     Parameters
@@ -44,10 +45,6 @@ class ServoBatch:
         self.h_screw, self.k_T, self.tolerance, self.encoder = h_screw, k_T, tolerance, encoder
         #: why the run stopped early (its records run up to that tick)
         self.error = res.error
-
-    def setpoint(self) -> list[Any]:
-        """The setpoint records of the run's setpoint ticks."""
-        return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
 
     def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
         """State record k of every control tick (``PlantStage.observe``'s numbers), k = lo .. hi - 1."""
@@ -102,27 +99,6 @@ class ServoBatch:
                               "cols": {"deviation": np.column_stack([mon[:, 3], zeros, zeros]),
                                        "tolerance": np.full(n_m, self.tolerance), "breach": mon[:, 7].copy()}},
         }
-
-    def state_at(self, k: int) -> StateSample:
-        """State record k alone."""
-        return self.state(k, k + 1)[0]
-
-    def records(self, topic: str) -> list[Any]:
-        """The records of ``topic`` (setpoint, state, command, tcp_deviation)."""
-        build: Callable[[], list[Any]] = getattr(self, topic)
-        return build()
-
-    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
-        """(topic, record) of every sample in the schedule's order: per control tick the
-        setpoint (at setpoint ticks), the state, the command, the deviation (at monitor ticks)."""
-        sp, st, cmd, dev = self.setpoint(), self.state(), self.command(), self.tcp_deviation()
-        for k in range(self.N):
-            if k % self.d_sp == 0:
-                yield "setpoint", sp[k // self.d_sp]
-            yield "state", st[k]
-            yield "command", cmd[k]
-            if k % self.d_mon == 0:
-                yield "tcp_deviation", dev[k // self.d_mon]
 
 
 def setpoint_columns(samples: list[Any]) -> np.ndarray:

@@ -17,7 +17,9 @@ from feed_axis_sim.params import load_parameter_file, parse_run_config, set_by_n
 from feed_axis_sim.sim.gantry_batch import gantry_law, gantry_setpoint_columns
 from feed_axis_sim.sim.gantry_loop import GantryLoop
 from feed_axis_sim.sim.machines import build_machine
-from feed_axis_sim.sim.schedule import TOPICS, run_batch, run_stages
+from feed_axis_sim.sim.schedule import run_batch, run_stages
+
+from loop_helpers import assert_same_records
 
 CFG = Path(__file__).resolve().parents[2] / "config" / "gantry.yaml"
 
@@ -28,20 +30,6 @@ def _cfg(**dotted):
     for key, value in dotted.items():
         m = set_by_name(m, key.replace("__", "."), value)
     return parse_run_config(m, str(CFG))
-
-
-def _assert_same_records(a, b):
-    for topic in TOPICS:
-        ra, rb = a.records[topic], b.records[topic]
-        assert len(ra) == len(rb), topic
-        for i, (x, y) in enumerate(zip(ra, rb)):
-            assert type(x) is type(y) and x.stamp_ns == y.stamp_ns, (topic, i)
-            for f, vx in x.fields().items():
-                vy = getattr(y, f)
-                if isinstance(vx, np.ndarray):
-                    assert vx.dtype == vy.dtype and np.array_equal(vx, vy), (topic, i, f)
-                else:
-                    assert type(vx) is type(vy) and vx == vy, (topic, i, f, vx, vy)
 
 
 class _WildSetpoints:
@@ -76,7 +64,7 @@ def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(case):
     cfg = _cfg(**CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
     assert compiled.batch is not None and stages.batch is None
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
 
 
 def test_the_compiled_batch_rejects_and_holds_setpoints_as_the_stages_do():
@@ -85,7 +73,7 @@ def test_the_compiled_batch_rejects_and_holds_setpoints_as_the_stages_do():
         own = m.setpoint_stage()
         m.setpoint_stage = lambda m=m, own=own: _WildSetpoints(own, m.cfg.rates.setpoint_hz)
     compiled, stages = run_batch(machines[0]), run_stages(machines[1])
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
     assert compiled.batch.res.rejected[0] == 1 + 5          # Y once, X five times
     assert compiled.batch.res.monitor_held[0] == 1 + 3      # positions only: the NaN and the implausible nominals
 

@@ -16,6 +16,8 @@ from feed_axis_sim.sim.schedule import TOPICS, run_batch, run_stages
 from feed_axis_sim.sim.servo_loop import GUARD_EVENTS, ServoLoop
 from feed_axis_sim.basics.timebase import period_ns
 
+from loop_helpers import assert_same_records
+
 
 def _cfg(servo_cfg, **dotted):
     m = copy.deepcopy(dict(servo_cfg.sections))
@@ -26,20 +28,6 @@ def _cfg(servo_cfg, **dotted):
             node = node[p]
         node[last] = value
     return parse_run_config(m, servo_cfg.source)
-
-
-def _assert_same_records(a, b):
-    for topic in TOPICS:
-        ra, rb = a.records[topic], b.records[topic]
-        assert len(ra) == len(rb), topic
-        for i, (x, y) in enumerate(zip(ra, rb)):
-            assert x.stamp_ns == y.stamp_ns, (topic, i)
-            for f, vx in x.fields().items():
-                vy = getattr(y, f)
-                if isinstance(vx, np.ndarray):
-                    assert vx.dtype == vy.dtype and np.array_equal(vx, vy), (topic, i, f)
-                else:
-                    assert type(vx) is type(vy) and vx == vy, (topic, i, f, vx, vy)
 
 
 class _WildSetpoints:
@@ -74,7 +62,7 @@ CASES = {
 def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg, case):
     cfg = _cfg(servo_cfg, duration=0.6, **CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
-    _assert_same_records(compiled, stages)
+    assert_same_records(compiled, stages)
     if case == "contour_alarm":
         assert {c.drive_state for c in compiled.records["command"]} == {0, 1, 2}
 
@@ -83,7 +71,7 @@ def test_the_compiled_batch_applies_the_guard_as_the_stage_does(servo_cfg):
     machines = [build_machine(_cfg(servo_cfg, duration=0.45)) for _ in range(2)]
     for m in machines:
         m.setpoint_stage = lambda m=m: _WildSetpoints(m.cfg.rates.setpoint_hz)
-    _assert_same_records(run_batch(machines[0]), run_stages(machines[1]))
+    assert_same_records(run_batch(machines[0]), run_stages(machines[1]))
     # the stream trips each of the guard's rules (the loop's event table is the guard's texts)
     guard = machines[1].controller_stage().guard
     gen = _WildSetpoints(1000)
