@@ -21,13 +21,12 @@ import math
 import numba
 import numpy as np
 
+from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING
 from feed_axis_sim.typing import FloatArray, IntArray
 
 __all__ = ["GantryBinTable", "STEP_DONE", "STEP_NODE_MISSING", "STEP_DIVERGED", "steps_row", "step_once",
            "tcp_parts", "remainder_of_bin", "slot_row", "GEO_FIELDS", "CONSTS_SIZE", "SLOT_SIZE"]
 
-#: status of the step kernels (the ball-screw axis's codes)
-STEP_DONE, STEP_NODE_MISSING, STEP_DIVERGED = 0, 1, 2
 #: the geometry the TCP kinematics read, in the order of the ``geo`` array
 GEO_FIELDS = ("c1", "c2", "H2", "h3", "h4")
 #: consts of the step: bin size (5), a_gain (3), a_grav (3), speed envelope [m/s]

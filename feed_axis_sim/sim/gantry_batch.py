@@ -13,7 +13,7 @@ import numpy as np
 
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.basics.timebase import period_ns
-from feed_axis_sim.sim.loop_records import ScheduledRecords
+from feed_axis_sim.sim.compiled_run import ScheduledRecords
 from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.models.gantry_plant import GantryPlant
 from feed_axis_sim.sim.gantry_loop import GantryLoop, GantryLoopResult

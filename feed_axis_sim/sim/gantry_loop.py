@@ -28,7 +28,8 @@ import numpy as np
 from feed_axis_sim.control.cascade import CascadeParams, omega_ref_row, pi_row
 from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.models.gantry_plant import GantryPlant
-from feed_axis_sim.models.gantry_step import STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING, steps_row, tcp_parts
+from feed_axis_sim.models.gantry_step import STEP_DIVERGED, STEP_DONE, steps_row, tcp_parts
+from feed_axis_sim.sim.compiled_run import run_in_chunks
 from feed_axis_sim.monitor.deviation import PLAUSIBLE_M
 from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
@@ -275,30 +276,21 @@ class GantryLoop:
         out_breach = np.zeros((Nm, R), dtype=np.bool_)
         info, node = np.zeros(2, dtype=np.int64), np.zeros(5, dtype=np.int64)
         geo, A0, Ax, Az = plant.tcp_kinematics()
-        error: DivergenceError | None = None
-        step = chunk if chunk > 0 else N
-        k1 = 0
-        while k1 < N:
-            k1 = min(N, k1 + step)
-            while True:
-                t = plant.bin_table(h)
-                status = _loop(k1, self.pos, self.done, info, node, law.table, law.T, self.delay, self.d_sp,
-                               self.d_mon, self.tolerance, SP, h, self.sub, plant.step_consts(), *t.arrays(),
-                               geo, A0, Ax, Az, plant.h_s, self.X, self.integ, self.applied, self.energy,
-                               self.e_period, self.vbuf, self.sp_hold, self.held, self.has_held, self.mon,
-                               self.mon_n, self.mon_last, self.mon_has, self.counts, out_X, out_u, out_E, out_V,
-                               out_sat, out_fe, out_mon, out_breach, self.Vt, self.St)
-                if status == STEP_NODE_MISSING:
-                    plant.fill_bin(tuple(int(v) for v in node), h)
-                    continue
-                if status == STEP_DIVERGED:
-                    r = int(info[0])
-                    msg = plant.divergence_message(self.X[:, r])
-                    error = DivergenceError(msg if R == 1 else f"row {r}: {msg}")
-                    k1 = N = int(info[1]) + 1        # the ticks up to the diverging one are the run's
-                assert status in (STEP_DONE, STEP_DIVERGED)
-                break
-            if progress is not None and error is None:
-                progress(k1, N)
+
+        def call(k1: int) -> int:
+            status: int = _loop(k1, self.pos, self.done, info, node, law.table, law.T, self.delay, self.d_sp,
+                                self.d_mon, self.tolerance, SP, h, self.sub, plant.step_consts(),
+                                *plant.bin_table(h).arrays(), geo, A0, Ax, Az, plant.h_s, self.X, self.integ,
+                                self.applied, self.energy, self.e_period, self.vbuf, self.sp_hold, self.held,
+                                self.has_held, self.mon, self.mon_n, self.mon_last, self.mon_has, self.counts, out_X,
+                                out_u, out_E, out_V, out_sat, out_fe, out_mon, out_breach, self.Vt, self.St)
+            return status
+
+        def diverged() -> tuple[DivergenceError, int]:
+            r = int(info[0])
+            msg = plant.divergence_message(self.X[:, r])
+            return DivergenceError(msg if R == 1 else f"row {r}: {msg}"), int(info[1])
+        N, error = run_in_chunks(N, chunk, call, lambda: plant.fill_bin(tuple(int(v) for v in node), h), diverged,
+                                 progress)
         return GantryLoopResult(N, out_X, out_u, out_E, self.energy.copy(), out_V, out_fe, out_sat, out_mon,
                                 out_breach, self.counts[0].copy(), self.counts[1].copy(), error)

@@ -14,7 +14,7 @@ from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.sim.servo_loop import ServoLoop, ServoLoopResult
 from feed_axis_sim.basics.timebase import period_ns
-from feed_axis_sim.sim.loop_records import ScheduledRecords
+from feed_axis_sim.sim.compiled_run import ScheduledRecords
 
 __all__ = ["ServoBatch", "run_servo_loop"]
 
