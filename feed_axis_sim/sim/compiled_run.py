@@ -1,15 +1,13 @@
-"""What every machine's compiled closed loop shares: the resumable driver of its kernel and
-the records of its run in the schedule's order (each machine builds its own state, command
-and deviation records from its columns)."""
+"""The resumable driver of a compiled loop kernel: chunks of ticks, the nodes (or bins) the
+kernel asks for filled, a diverging row's error (the records of a run: :mod:`.loop_records`)."""
 from __future__ import annotations
 
-from typing import Any, Callable, Iterator
+from typing import Callable
 
-from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_NODE_MISSING
 from feed_axis_sim.models.base import DivergenceError
 
-__all__ = ["ScheduledRecords", "run_in_chunks"]
+__all__ = ["run_in_chunks"]
 
 
 def run_in_chunks(N: int, chunk: int, call: Callable[[int], int], fill: Callable[[], None],
@@ -52,54 +50,3 @@ def run_in_chunks(N: int, chunk: int, call: Callable[[int], int], fill: Callable
         if progress is not None:
             progress(k1, N)
     return N, None
-
-
-class ScheduledRecords:
-    """The topics of a compiled run of N control ticks as records, each built on first use.
-
-    A subclass sets ``setpoints`` (the setpoint stage's samples), ``N``, ``d_sp`` and ``d_mon``
-    (control ticks per setpoint and per monitor tick) and builds :meth:`state`,
-    :meth:`command` and :meth:`tcp_deviation` from its loop's columns.
-    """
-
-    setpoints: list[Any]
-    N: int
-    d_sp: int
-    d_mon: int
-
-    def setpoint(self) -> list[Any]:
-        """The setpoint records of the run's setpoint ticks."""
-        return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
-
-    def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
-        """State record k of every control tick, k = lo .. hi - 1."""
-        raise NotImplementedError
-
-    def command(self) -> list[CommandSample]:
-        """Command record k of every control tick."""
-        raise NotImplementedError
-
-    def tcp_deviation(self) -> list[DeviationSample]:
-        """Deviation record of every monitor tick."""
-        raise NotImplementedError
-
-    def state_at(self, k: int) -> StateSample:
-        """State record k alone."""
-        return self.state(k, k + 1)[0]
-
-    def records(self, topic: str) -> list[Any]:
-        """The records of ``topic`` (setpoint, state, command, tcp_deviation)."""
-        build: Callable[[], list[Any]] = getattr(self, topic)
-        return build()
-
-    def in_schedule_order(self) -> Iterator[tuple[str, Any]]:
-        """(topic, record) of every sample in the schedule's order: per control tick the
-        setpoint (at setpoint ticks), the state, the command, the deviation (at monitor ticks)."""
-        sp, st, cmd, dev = self.setpoint(), self.state(), self.command(), self.tcp_deviation()
-        for k in range(self.N):
-            if k % self.d_sp == 0:
-                yield "setpoint", sp[k // self.d_sp]
-            yield "state", st[k]
-            yield "command", cmd[k]
-            if k % self.d_mon == 0:
-                yield "tcp_deviation", dev[k // self.d_mon]

@@ -13,7 +13,7 @@ import numpy as np
 
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.basics.timebase import period_ns
-from feed_axis_sim.sim.compiled_run import ScheduledRecords
+from feed_axis_sim.sim.loop_records import LoopRecords
 from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.models.gantry_plant import GantryPlant
 from feed_axis_sim.sim.gantry_loop import GantryLoop, GantryLoopResult
@@ -24,7 +24,7 @@ __all__ = ["GantryBatch", "run_gantry_loop", "gantry_setpoint_columns", "CHANNEL
 CHANNELS = ("V_x", "V_y", "V_z")
 
 
-class GantryBatch(ScheduledRecords):
+class GantryBatch(LoopRecords):
     """The records of one gantry batch run, built per topic on first use.
 
     Parameters
@@ -50,6 +50,10 @@ class GantryBatch(ScheduledRecords):
         self.tolerance = tolerance
         #: why the run stopped early (its records run up to that tick)
         self.error: Exception | None = res.error
+
+    def setpoint(self) -> list[Any]:
+        """The setpoint records of the run's setpoint ticks."""
+        return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
 
     def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
         """State record k of every control tick (``PlantStage.observe``'s numbers), k = lo .. hi - 1."""

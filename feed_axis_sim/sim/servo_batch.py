@@ -14,12 +14,12 @@ from feed_axis_sim.control.cascade import CascadeParams
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.sim.servo_loop import ServoLoop, ServoLoopResult
 from feed_axis_sim.basics.timebase import period_ns
-from feed_axis_sim.sim.compiled_run import ScheduledRecords
+from feed_axis_sim.sim.loop_records import LoopRecords
 
 __all__ = ["ServoBatch", "run_servo_loop"]
 
 
-class ServoBatch(ScheduledRecords):
+class ServoBatch(LoopRecords):
     """The records of one servo-axis batch run, built per topic on first use.
 
     Parameters
@@ -45,6 +45,10 @@ class ServoBatch(ScheduledRecords):
         self.h_screw, self.k_T, self.tolerance, self.encoder = h_screw, k_T, tolerance, encoder
         #: why the run stopped early (its records run up to that tick)
         self.error = res.error
+
+    def setpoint(self) -> list[Any]:
+        """The setpoint records of the run's setpoint ticks."""
+        return self.setpoints[: (self.N + self.d_sp - 1) // self.d_sp]
 
     def state(self, lo: int = 0, hi: int | None = None) -> list[StateSample]:
         """State record k of every control tick (``PlantStage.observe``'s numbers), k = lo .. hi - 1."""

@@ -19,8 +19,6 @@ from feed_axis_sim.sim.gantry_loop import GantryLoop
 from feed_axis_sim.sim.machines import build_machine
 from feed_axis_sim.sim.schedule import run_batch, run_stages
 
-from loop_helpers import assert_same_records
-
 CFG = Path(__file__).resolve().parents[2] / "config" / "gantry.yaml"
 
 
@@ -60,14 +58,14 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(case):
+def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(case, assert_same_records):
     cfg = _cfg(**CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
     assert compiled.batch is not None and stages.batch is None
     assert_same_records(compiled, stages)
 
 
-def test_the_compiled_batch_rejects_and_holds_setpoints_as_the_stages_do():
+def test_the_compiled_batch_rejects_and_holds_setpoints_as_the_stages_do(assert_same_records):
     machines = [build_machine(_cfg(duration=0.25)) for _ in range(2)]
     for m in machines:
         own = m.setpoint_stage()

@@ -16,8 +16,6 @@ from feed_axis_sim.sim.schedule import TOPICS, run_batch, run_stages
 from feed_axis_sim.sim.servo_loop import GUARD_EVENTS, ServoLoop
 from feed_axis_sim.basics.timebase import period_ns
 
-from loop_helpers import assert_same_records
-
 
 def _cfg(servo_cfg, **dotted):
     m = copy.deepcopy(dict(servo_cfg.sections))
@@ -59,7 +57,7 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg, case):
+def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg, case, assert_same_records):
     cfg = _cfg(servo_cfg, duration=0.6, **CASES[case])
     compiled, stages = run_batch(build_machine(cfg)), run_stages(build_machine(cfg))
     assert_same_records(compiled, stages)
@@ -67,7 +65,7 @@ def test_the_compiled_batch_equals_the_stages_tick_by_tick_bit_for_bit(servo_cfg
         assert {c.drive_state for c in compiled.records["command"]} == {0, 1, 2}
 
 
-def test_the_compiled_batch_applies_the_guard_as_the_stage_does(servo_cfg):
+def test_the_compiled_batch_applies_the_guard_as_the_stage_does(servo_cfg, assert_same_records):
     machines = [build_machine(_cfg(servo_cfg, duration=0.45)) for _ in range(2)]
     for m in machines:
         m.setpoint_stage = lambda m=m: _WildSetpoints(m.cfg.rates.setpoint_hz)
