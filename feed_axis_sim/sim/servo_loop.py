@@ -26,8 +26,9 @@ import numpy as np
 from feed_axis_sim.control.cascade import CascadeParams, omega_ref_row, pi_row
 from feed_axis_sim.control.guard import DRIVE_BRAKING, DRIVE_FOLLOWING, DRIVE_HALTED, LimitsParams
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis
-from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_DONE, STEP_NODE_MISSING, steps_row
+from feed_axis_sim.models.ballscrew_step import STEP_DIVERGED, STEP_DONE, steps_row
 from feed_axis_sim.models.base import DivergenceError
+from feed_axis_sim.sim.compiled_run import run_in_chunks
 from feed_axis_sim.monitor.deviation_row import ROW_FIELDS, ROW_STATE, deviation_row, row_state
 from feed_axis_sim.typing import BoolArray, FloatArray, IntArray
 
@@ -291,36 +292,31 @@ class ServoLoop:
         if keep_fine:
             fine[0, 0], fine[0, 1] = self.X[5], self.X[12]
         info = np.zeros(2, dtype=np.int64)
-        error: DivergenceError | None = None
-        law, h = self.law, self.h
-        step = chunk if chunk > 0 else N
-        k1 = 0
-        while k1 < N:
-            k1 = min(N, k1 + step)
-            while True:
-                t = self.plant.step_tables(h)
-                status = _loop(k1, self.pos, self.done, info, law.table, law.T, self.delay, self.d_sp, self.d_mon,
-                               self.plant.h_screw, self.plant.p.position_feedback != "linear_scale",
-                               self.limits is not None, self.lim, self.tolerance, SP,
-                               h, sub, t.grid, t.lo, t.filled, t.Phi, t.g_u, t.G1, t.G2, t.kn, t.consts, t.tab_w,
-                               t.tab_T, t.speed_limit, self.X, self.integ, self.applied, self.energy, self.e_period,
-                               self.vbuf, self.sp_hold, self.g_last, self.fe_state, self.fe_xv, self.M,
-                               self.counts, out_X, out_u, out_E, out_V, out_sat,
-                               out_state, out_fe, out_mon, fine, self.Vt, self.St)
-                if status == STEP_NODE_MISSING:
-                    self.plant.discretisation(int(info[0]), h)
-                    continue
-                if status == STEP_DIVERGED:
-                    r = int(info[0])
-                    error = DivergenceError(
-                        f"servo axis{f' (row {r})' if R > 1 else ''} diverged at motor speed {self.X[6, r]:.3g} "
-                        f"rad/s, current {self.X[12, r]:.3g} A: lower the velocity-loop gains (k_p, k_i) or kv, "
-                        "or shorten the plant step")
-                    k1 = N = int(info[1]) + 1        # the ticks up to the diverging one are the run's
-                assert status in (STEP_DONE, STEP_DIVERGED)
-                break
-            if progress is not None and error is None:
-                progress(k1, N)
+        law, h, plant = self.law, self.h, self.plant
+
+        def call(k1: int) -> int:
+            t = plant.step_tables(h)
+            status: int = _loop(k1, self.pos, self.done, info, law.table, law.T, self.delay,
+                                self.d_sp, self.d_mon, plant.h_screw, plant.p.position_feedback !=
+                                "linear_scale", self.limits is not None, self.lim, self.tolerance, SP,
+                                h, sub, t.grid, t.lo, t.filled, t.Phi, t.g_u, t.G1, t.G2, t.kn,
+                                t.consts, t.tab_w, t.tab_T, t.speed_limit, self.X, self.integ,
+                                self.applied, self.energy, self.e_period, self.vbuf, self.sp_hold,
+                                self.g_last, self.fe_state, self.fe_xv, self.M, self.counts, out_X,
+                                out_u, out_E, out_V, out_sat, out_state, out_fe, out_mon, fine, self.Vt,
+                                self.St)
+            return status
+
+        def fill() -> None:
+            plant.discretisation(int(info[0]), h)
+
+        def diverged() -> tuple[DivergenceError, int]:
+            r = int(info[0])
+            return DivergenceError(
+                f"servo axis{f' (row {r})' if R > 1 else ''} diverged at motor speed {self.X[6, r]:.3g} "
+                f"rad/s, current {self.X[12, r]:.3g} A: lower the velocity-loop gains (k_p, k_i) or kv, "
+                "or shorten the plant step"), int(info[1])
+        N, error = run_in_chunks(N, chunk, call, fill, diverged, progress)
         return ServoLoopResult(N, out_X if keep_states else None, out_u, out_E, self.energy.copy(), out_V, out_sat,
                                out_state, out_fe, out_mon, fine if keep_fine else None, self.counts[:4].copy(),
                                self.counts[4:6].copy(), self.M[ROW_STATE.index("held")].astype(np.int64), error)
