@@ -29,7 +29,7 @@ from feed_axis_sim.control.setpoint_mux import SetpointMux
 from feed_axis_sim.control.trajectory import (MoveLimits, TrajectoryError, joint_index, plan_trajectory,
                                               validate_move_goal)
 from feed_axis_sim.basics.records import SetpointSample, StatusSample
-from feed_axis_sim.sim.machine import CycleSetpoints
+from feed_axis_sim.sim.machine import CycleSetpoints, Machine, TravelLimited
 from feed_axis_sim.sim.runtime.alarm import drive_state_of
 from feed_axis_sim.typing import FloatArray
 from feed_axis_sim.basics.timebase import period_ns, seconds, stamp_of, to_ns
@@ -55,17 +55,12 @@ def to_seconds(stamp_or_duration: Any) -> float:
     return seconds(to_ns(stamp_or_duration.sec, stamp_or_duration.nanosec))
 
 
-def machine_limits(machine: Any, n_axes: int) -> MoveLimits:
-    """Travel and path limits for moves: the servo's ``limits`` and ``setpoint`` sections;
-    a machine without travel limits (the gantry) moves within +-inf at its setpoint feed."""
-    params = getattr(machine, "params", None)
-    lim = getattr(params, "limits", None)
-    sp = getattr(params, "setpoint", None)
-    if lim is not None and sp is not None:
-        return MoveLimits((lim.travel_min,) * n_axes, (lim.travel_max,) * n_axes, lim.v_max,
-                          sp.a_max, sp.j_max, sp.profile)
-    v = getattr(getattr(machine, "setpoint", None), "v", 0.3)
-    return MoveLimits((-math.inf,) * n_axes, (math.inf,) * n_axes, v, 2.0, 50.0, "jerk_limited")
+def machine_limits(machine: Machine, n_axes: int) -> MoveLimits:
+    """Travel and path limits for moves: the machine's own (:class:`TravelLimited`), else (the
+    stepper stage) within +-inf at 0.3 m/s."""
+    if isinstance(machine, TravelLimited):
+        return machine.move_limits(n_axes)
+    return MoveLimits((-math.inf,) * n_axes, (math.inf,) * n_axes, 0.3, 2.0, 50.0, "jerk_limited")
 
 
 def trajectory_arrays(msg: Any, joint_names: Sequence[str], current: FloatArray

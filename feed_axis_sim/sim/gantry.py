@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable, cast
 import numpy as np
 
 from feed_axis_sim.control.cascade import CascadeController, CascadeParams
+from feed_axis_sim.control.trajectory import MoveLimits
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.models.base import Plant
@@ -244,6 +245,11 @@ class GantryMachine:
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)
+
+    def move_limits(self, n_axes: int) -> MoveLimits:
+        """Moves without travel limits (the paper gives none), at the cycle's feed ``setpoint.v``;
+        path acceleration 2 m/s^2 and jerk 50 m/s^3."""
+        return MoveLimits((-math.inf,) * n_axes, (math.inf,) * n_axes, self.setpoint.v, 2.0, 50.0, "jerk_limited")
 
     def warm_up_realtime(self) -> None:
         """Fill the plant's table of bin discretisations along this run's own move: a batch

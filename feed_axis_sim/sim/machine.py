@@ -18,12 +18,13 @@ import numpy as np
 from feed_axis_sim.basics.records import CommandSample, DeviationSample, StateSample
 from feed_axis_sim.control.cascade import CascadeGains
 from feed_axis_sim.control.guard import LimitsParams
+from feed_axis_sim.control.trajectory import MoveLimits
 from feed_axis_sim.monitor.deviation import MonitorParams
 from feed_axis_sim.params import RunConfig
 from feed_axis_sim.sim.stages import DriveVelocityLoops
 
 __all__ = ["Machine", "SetpointStage", "ControllerStage", "PlantStageLike", "MonitorStage", "LoopBatch",
-           "TunableController", "LimitedController", "ResettableController", "CycleSetpoints", "RealtimeWarmUp"]
+           "TunableController", "LimitedController", "ResettableController", "CycleSetpoints", "RealtimeWarmUp", "TravelLimited"]
 
 
 class SetpointStage(Protocol):
@@ -145,6 +146,15 @@ class RealtimeWarmUp(Protocol):
 
     def warm_up_realtime(self) -> None:
         """Do it, before the run's clock starts."""
+
+
+@runtime_checkable
+class TravelLimited(Protocol):
+    """A machine whose moves from a ROS cell (MoveAxes goals, resumes) keep to its own travel
+    and path limits; a machine without them moves unbounded at the cell's default feed."""
+
+    def move_limits(self, n_axes: int) -> MoveLimits:
+        """The limits of a move over ``n_axes`` axes."""
 
 
 class Machine(Protocol):

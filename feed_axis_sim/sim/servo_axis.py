@@ -10,6 +10,7 @@ from feed_axis_sim.control.cascade import CascadeController, CascadeGains
 from feed_axis_sim.control.guard import (DRIVE_FOLLOWING, DRIVE_HALTED, FollowingErrorMonitor, LimitsParams,
                                         SetpointGuard)
 from feed_axis_sim.control.profiles import Cycle, CycleParams
+from feed_axis_sim.control.trajectory import MoveLimits
 from feed_axis_sim.models.ballscrew_axis import BallScrewAxis, BallScrewAxisParams
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig
@@ -209,6 +210,13 @@ class ServoAxisMachine:
         """A new setpoint stage: the cycle, or the recorded setpoints when the run replays a bag."""
         return own_or_recorded(self, lambda: ServoSetpointStage(self.cycle, self.cfg.rates.setpoint_hz,
                                                                 self.axis_names[0]))
+
+    def move_limits(self, n_axes: int) -> MoveLimits:
+        """Travel from ``limits``, the path's feed bound from ``limits.v_max``, acceleration, jerk
+        and profile from the cycle's ``setpoint``."""
+        lim, sp = self.params.limits, self.params.setpoint
+        return MoveLimits((lim.travel_min,) * n_axes, (lim.travel_max,) * n_axes, lim.v_max,
+                          sp.a_max, sp.j_max, sp.profile)
 
     def voltage_limits(self) -> tuple[float, ...]:
         """What the amplifier can put on each input channel [V] (the controller's limit)."""
