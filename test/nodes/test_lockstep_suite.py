@@ -1,4 +1,5 @@
-"""The node suite in lockstep: every node its own process; the bag equals the batch run."""
+"""The node suite in lockstep: every node its own process, or all composed in one; the bag equals
+the batch run. Where the deployment is not what a test checks, it runs composed (one process)."""
 from __future__ import annotations
 
 import json
@@ -31,8 +32,9 @@ def bags(request, tmp_path_factory, servo_config_path):
     runs = {
         "lockstep_a": _cli("launch", cfg, "--mode", "lockstep", "--duration", str(duration),
                            "--record", str(d), "--name", "lockstep_a"),
-        "lockstep_b": _cli("launch", cfg, "--mode", "lockstep", "--duration", str(duration),
-                           "--record", str(d), "--name", "lockstep_b"),
+        # the same run with every node (and the recorder) composed on one executor in one process
+        "composed": _cli("launch", cfg, "--mode", "lockstep", "--duration", str(duration),
+                         "--record", str(d), "--name", "composed", "--container"),
         "batch": _cli("simulate", cfg, "--duration", str(duration), "--record", str(d), "--name", "batch"),
         "machine": request.param, "n": int(round(duration * rate)), "duration": duration,
     }
@@ -82,8 +84,14 @@ def test_lockstep_run_equals_the_batch_run(bags):
             assert np.all(np.abs(sa[f] - sb[f]) <= 1e-9 * span), (topic, f)
 
 
-def test_two_lockstep_runs_are_identical(bags):
-    a, b = _read(bags["lockstep_a"]["bag"]), _read(bags["lockstep_b"]["bag"])
+def test_the_nodes_composed_in_one_process_run_the_run_of_a_process_per_node(bags):
+    """launch --container (suite_container: every node of the machine and the recorder on one
+    executor in one process) gives the process-per-node run bit for bit, so the batch run too."""
+    from feed_axis_sim.graph import CONTAINER, nodes_of_run
+    s = bags["composed"]
+    assert set(s["nodes"]) == {CONTAINER, *nodes_of_run(True)}
+    assert len({r["pid"] for r in s["nodes"].values()}) == 1          # one process
+    a, b = _read(bags["lockstep_a"]["bag"]), _read(s["bag"])
     for topic in TOPICS:
         sa, sb = _signals(a, topic), _signals(b, topic)
         assert all(np.array_equal(sa[f], sb[f]) for f in sa), topic
@@ -127,7 +135,7 @@ def test_launch_set_overrides_every_node_as_simulate_set_does(tmp_path, servo_co
     from feed_axis_sim.analysis.run_info import bag_run_info
     sets = ("--set", "controller.kv_per_min=1500", "--set", "controller.k_p=1.5", "--set", "controller.k_i=100")
     common = (str(servo_config_path), "--duration", "0.4", "--record", str(tmp_path))
-    _cli("launch", *common, "--name", "l", *sets)
+    _cli("launch", *common, "--name", "l", "--container", *sets)     # composed: the same nodes, one process
     _cli("simulate", *common, "--name", "b", *sets)
     _cli("simulate", *common, "--name", "s")
     _assert_compare(tmp_path / "l", tmp_path / "b", same=True)
@@ -144,7 +152,7 @@ def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_c
     from the undelayed one, and its first d periods carry no voltage."""
     sets = ("--set", f"rates.command_delay_ticks={d}", "--set", "controller.k_p=1.5", "--set", "controller.k_i=100")
     common = (str(servo_config_path), "--duration", "0.3", "--record", str(tmp_path))
-    _cli("launch", *common, "--name", "l", *sets)
+    _cli("launch", *common, "--name", "l", "--container", *sets)     # composed: the same nodes, one process
     _cli("simulate", *common, "--name", "b", *sets)
     _cli("simulate", *common, "--name", "d0", *sets[2:])
     _assert_compare(tmp_path / "l", tmp_path / "b", same=True)
@@ -155,22 +163,3 @@ def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_c
     # state k + 1's electrical power is V i with the voltage applied over period k: zero in
     # the first d periods (no command has reached its slot), command k - d's after
     assert all(np.all(np.asarray(s.electrical_power) == 0.0) for s in states[1:d + 1])
-
-
-#: machine -> run length [s] of the composed runs: short, each a few hundred control periods
-COMPOSED = {"servo_axis": 0.3, "stepper_stage": 0.05, "gantry": 0.2}
-
-
-@pytest.mark.parametrize("machine", sorted(COMPOSED))
-def test_the_nodes_composed_in_one_process_run_a_lockstep_run_equal_to_batch(machine, tmp_path, servo_config_path):
-    """launch --container: every node of the machine (and the recorder) composed on one
-    executor in one process (suite_container) gives the batch run bit for bit, as a process
-    per node does."""
-    from feed_axis_sim.graph import CONTAINER, nodes_of_run
-    common = (str(servo_config_path.parent / f"{machine}.yaml"), "--duration", str(COMPOSED[machine]),
-              "--record", str(tmp_path))
-    s = _cli("launch", *common, "--name", "c", "--container")
-    assert set(s["nodes"]) == {CONTAINER, *nodes_of_run(True)}
-    assert len({r["pid"] for r in s["nodes"].values()}) == 1          # one process
-    _cli("simulate", *common, "--name", "b")
-    _assert_compare(tmp_path / "c", tmp_path / "b", same=True)
