@@ -10,20 +10,24 @@ node, or with ``container:=true`` (the default in realtime) every node of the ma
 whole launch down and ``ros2 launch`` returns 1; when every node has exited 0 the launch ends
 with 0. An argument value that cannot run is refused before any node starts, with one line
 naming the argument, and exit 1. ``launch`` and ``launch_ros`` come with ROS 2 and are
-imported only when called.
+imported only when called. Every launch file also starts robot_state_publisher beside the
+suite (``robot_state_publisher:=auto|true|false``: :func:`robot_state_publisher_nodes`); the
+ros2_control bring-up (:mod:`feed_axis_sim.bringup`) builds on what this module owns: the
+arguments, their checks, the suite's processes and robot_state_publisher's node.
 """
 from __future__ import annotations
 
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from feed_axis_sim.graph import CONTAINER, RECORDER, nodes_of_run
 from feed_axis_sim.params import NO_END, realtime_profile
 
 __all__ = ["suite_launch_description", "suite_processes", "check_arguments", "gain_warning", "on_node_exit",
-           "fail_launch", "start_suite", "PACKAGE", "CHOICES", "NO_PROFILE"]
+           "fail_launch", "start_suite", "launch_arguments", "profile_files", "launch_config", "PACKAGE", "CHOICES",
+           "NO_PROFILE", "RSP_ARGUMENT", "rsp_installed", "rsp_node", "robot_state_publisher_nodes"]
 
 PACKAGE = "feed_axis_sim"
 _BOOL = ["true", "false"]
@@ -37,7 +41,7 @@ NO_PROFILE = "none"
 _GAIN_REMEDY = "realtime_profile:=auto (the package's config/realtime/servo_axis.yaml: the drive closes the velocity loop)"
 
 
-def _arguments(config_file: str) -> list[tuple[str, Any, str]]:
+def launch_arguments(config_file: str) -> list[tuple[str, Any, str]]:
     """(name, default, description) of every launch argument (the closed ones' values: CHOICES)."""
     from launch.substitutions import PathJoinSubstitution
     from launch_ros.substitutions import FindPackageShare
@@ -132,7 +136,7 @@ def suite_processes(context: Any, namespace: str | None = None) -> list[Any]:
            "use_sim_time": arg["use_sim_time"] == "true", "record": record}
     # strings as given: launch_ros reads a plain string value as YAML (run_name:=20250101 an int)
     bag = {k: ParameterValue(arg[k], value_type=str) for k in ("record_dir", "run_name")}
-    files = [arg["params_file"], *_realtime_profile(arg)]
+    files = [arg["params_file"], *profile_files(arg)]
     if arg["container"] == "true" or (arg["container"] == "auto" and arg["clock_mode"] == "realtime"):
         # no node name: a name given to a process renames every node in it
         return [Node(package=PACKAGE, executable=CONTAINER, namespace=arg["namespace"], output="screen",
@@ -142,8 +146,9 @@ def suite_processes(context: Any, namespace: str | None = None) -> list[Any]:
             for n in nodes_of_run(record)]
 
 
-def _realtime_profile(arg: dict[str, str]) -> list[str]:
-    """The realtime profile to apply over params_file: none in lockstep."""
+def profile_files(arg: Mapping[str, str]) -> list[str]:
+    """The realtime profile to apply over params_file (the evaluated launch arguments ``arg``):
+    none in lockstep."""
     if arg["clock_mode"] != "realtime" or arg["realtime_profile"] in (NO_PROFILE, ""):
         return []
     if arg["realtime_profile"] != "auto":
@@ -152,18 +157,30 @@ def _realtime_profile(arg: dict[str, str]) -> list[str]:
     return [str(profile)] if profile is not None else []
 
 
+def launch_config(arg: Mapping[str, str]) -> Any:
+    """The run configuration (``RunConfig``) of the launch's parameter file and realtime profile.
+
+    Raises
+    ------
+    ParameterError
+        A parameter file the suite refuses.
+    """
+    from feed_axis_sim.params import load_run_config
+    return load_run_config(arg["params_file"], profile_files(arg))
+
+
 def gain_warning(context: Any) -> list[Any]:
     """OpaqueFunction: in realtime, the launcher's warning (at WARN, on the launch's
     ``feed_axis_sim`` logger) when the servo axis's velocity loop has no margin for a command
     one period late."""
     import launch.logging
     from feed_axis_sim.sim.servo_margin import delay_margin_warning
-    from feed_axis_sim.params import ParameterError, load_run_config
+    from feed_axis_sim.params import ParameterError
     arg = context.launch_configurations
     if arg["clock_mode"] != "realtime":
         return []
     try:
-        cfg = load_run_config(arg["params_file"], _realtime_profile(arg))
+        cfg = launch_config(arg)
     except ParameterError:
         return []          # every node refuses the file with one line and exits 2: the launch stops
     warning = delay_margin_warning(cfg, _GAIN_REMEDY)
@@ -203,17 +220,62 @@ def suite_launch_description(config_file: str) -> Any:
 
     return LaunchDescription(
         [DeclareLaunchArgument(name, default_value=default, description=described(description, name))
-         for name, default, description in _arguments(config_file)]
+         for name, default, description in launch_arguments(config_file)]
         + [RegisterEventHandler(OnProcessExit(on_exit=on_node_exit)), _robot_state_publisher_argument(),
            OpaqueFunction(function=_start_suite_and_rsp)])
 
 
-# --- robot_state_publisher beside the suite (feed_axis_sim/bringup.py) ---
+# --- robot_state_publisher beside the suite ---
+
+#: (name, default, description, choices) of the launch argument
+RSP_ARGUMENT = ("robot_state_publisher", "auto",
+                "start robot_state_publisher with the machine's URDF (joint frames on tf from joint_states); "
+                "auto: where its package is installed", ["auto", "true", "false"])
+def rsp_installed() -> bool:
+    """Is robot_state_publisher's package in the ament index?"""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        get_package_prefix("robot_state_publisher")
+    except (PackageNotFoundError, ValueError, KeyError, LookupError):
+        return False
+    return True
+
+
+def rsp_node(namespace: str, urdf: str, use_sim_time: bool) -> Any:
+    """robot_state_publisher in ``namespace`` with ``urdf``, its tf relative to the namespace."""
+    from launch_ros.actions import Node
+    from launch_ros.parameter_descriptions import ParameterValue
+    # tf relative to the namespace, as the suite's (and its bags') tf: /tf in the root namespace
+    return Node(package="robot_state_publisher", executable="robot_state_publisher", namespace=namespace,
+                output="screen", remappings=[("/tf", "tf"), ("/tf_static", "tf_static")],
+                parameters=[{"robot_description": ParameterValue(urdf, value_type=str),
+                             "use_sim_time": use_sim_time}])
+
+
+def robot_state_publisher_nodes(context: Any) -> list[Any]:
+    """robot_state_publisher in the suite's namespace, as the argument asks (after the suite's
+    processes, whose arguments are checked: :func:`start_suite`)."""
+    import launch.logging
+    arg = context.launch_configurations
+    want = arg.get("robot_state_publisher", "auto")
+    log = launch.logging.get_logger(PACKAGE)
+    if want == "false" or (want == "auto" and not rsp_installed()):
+        if want == "auto":
+            log.info("robot_state_publisher is not installed: not started (the suite publishes robot_description)")
+        return []
+    from feed_axis_sim.description.model import render
+    from feed_axis_sim.params import ParameterError
+    try:
+        urdf = render(launch_config(arg))
+    except (ImportError, ParameterError, ValueError) as err:
+        log.warning(f"robot_state_publisher not started: no description ({err})")
+        return []
+    return [rsp_node(arg["namespace"], urdf, arg.get("use_sim_time") == "true")]
+
 
 def _robot_state_publisher_argument() -> Any:
     """robot_state_publisher:=auto|true|false."""
     from launch.actions import DeclareLaunchArgument
-    from feed_axis_sim.bringup import RSP_ARGUMENT
     name, default, description, choices = RSP_ARGUMENT
     return DeclareLaunchArgument(name, default_value=default, description=f"{description} ({'|'.join(choices)})")
 
@@ -221,7 +283,6 @@ def _robot_state_publisher_argument() -> Any:
 def _start_suite_and_rsp(context: Any) -> list[Any]:
     """OpaqueFunction: :func:`start_suite`, and robot_state_publisher where it asks for one."""
     from launch.actions import Shutdown
-    from feed_axis_sim.bringup import RSP_ARGUMENT, robot_state_publisher_nodes
     name, _, _, choices = RSP_ARGUMENT
     value = context.launch_configurations[name]
     if value not in choices:

@@ -26,7 +26,8 @@ FLOORS: tuple[tuple[str, ...], ...] = (
     ("sim",),                                 # machines, their stages, the schedule, the compiled loops
     ("description",),                         # the robot descriptions (xacro, kinematics) of the machines
     ("analysis", "graph", "param_client"),    # offline analysis; the node graph's names; the parameter client
-    ("sweep", "launcher", "nodes", "launch_description", "bringup"),
+    ("sweep", "launcher", "nodes", "launch_description"),   # the launch file's suite, robot_state_publisher
+    ("bringup",),                             # the ros2_control bring-up, on launch_description
     ("rooms", "cli"),                         # the command on top (and this table, which imports nothing)
 )
 
@@ -37,10 +38,6 @@ DEBTS: tuple[tuple[str, str, str], ...] = (
      "the bag's TF scene needs the robot kinematics: it belongs above the description, not in bag"),
     ("feed_axis_sim.bag.scene", "feed_axis_sim.description.model", "as above"),
     ("feed_axis_sim.bag.scene", "feed_axis_sim.params", "as above (the machine's parameters)"),
-    ("feed_axis_sim.bringup", "feed_axis_sim.launch_description",
-     "bringup and launch_description import each other (and launch_description's private "
-     "_arguments, _realtime_profile): one of them should own what both use"),
-    ("feed_axis_sim.launch_description", "feed_axis_sim.bringup", "as above"),
 )
 
 #: the module whose imports make the launch path, and the rooms it must not reach

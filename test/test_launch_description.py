@@ -394,7 +394,7 @@ def test_exits_during_the_shutdown_are_no_new_failure():
     assert on_node_exit(_Exited(-2), context) is None
 
 
-# --- robot_state_publisher beside the suite, the ros2_control bring-up (feed_axis_sim/bringup.py) ---
+# --- robot_state_publisher beside the suite (launch_description), the ros2_control bring-up (bringup) ---
 
 def _rsp(nodes: list[dict]) -> list[dict]:
     return [n for n in nodes if n["package"] == "robot_state_publisher"]
@@ -418,7 +418,7 @@ def test_robot_state_publisher_true_starts_it_with_the_machines_urdf_in_the_suit
 
 
 def test_robot_state_publisher_auto_starts_it_only_where_it_is_installed(api):
-    from feed_axis_sim.bringup import rsp_installed
+    from feed_axis_sim.launch_description import rsp_installed
     _, nodes, _ = _run(api, LAUNCH_FILES[0], robot_state_publisher="auto")
     if rsp_installed():
         assert len(_rsp(nodes)) == 1
