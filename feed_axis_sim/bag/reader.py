@@ -1,26 +1,35 @@
-"""Read runs back: messages per topic, raw payloads for the column decoder, and the run
-description (metadata.yaml, or the custom_data.yaml a killed writer leaves)."""
+"""Read runs back, through one reader: every consumer (analyze, compare, repair, read_run,
+replay) reads a bag with :func:`iter_mcap_raw`, ``mcap``'s non-seeking stream reader over the
+bag's files in recording order, tolerant of a file whose writer was killed.
+
+On it: raw payloads in time order (:func:`iter_raw`, what the bag player publishes), decoded
+messages in time order (:func:`iter_messages`, :func:`read_run`) or in file order
+(:func:`iter_bag`, :func:`iter_payloads` for the column decoder), a bag's topics and their
+recorded QoS (:func:`survey`), and the run description (metadata.yaml, or the
+custom_data.yaml a killed writer leaves).
+"""
 from __future__ import annotations
 
+import heapq
 import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Generator, Iterator
+from typing import Any, Generator, Iterable, Iterator
 
 import yaml
-from rosbags.highlevel import AnyReader
 
 from feed_axis_sim.bag.cdr import header_stamp_seq, little_endian, shift_header_stamp
 from feed_axis_sim.bag.columns import RawMessage
 from feed_axis_sim.basics.timebase import stamp_of
 from feed_axis_sim.bag.errors import BagError
-from feed_axis_sim.bag.typestore import BagTypes, typestore
+from feed_axis_sim.bag.qos import Qos, parse_profiles
+from feed_axis_sim.bag.typestore import BagTypes
 from feed_axis_sim.basics.rosyaml import load_ros_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "mcap_file", "mcap_files", "topic_qos", "iter_bag", "iter_payloads", "bag_custom_data",
-           "stamp_origin_ns"]
+           "ReadState", "survey", "mcap_file", "mcap_files", "topic_qos", "iter_bag", "iter_payloads",
+           "bag_custom_data", "stamp_origin_ns"]
 
 #: how many messages from a bag's start :func:`stamp_origin_ns` reads for the plant's RUNNING
 ORIGIN_SCAN = 10_000
@@ -50,11 +59,22 @@ class RecordedRun:
         return dict(load_ros_yaml(self.info.get("feed_axis_sim.parameters", "{}")) or {})
 
 
-def _custom_data(path: Path) -> dict[str, str]:
-    meta = path / "metadata.yaml"
+def _metadata(folder: Path) -> dict[str, Any] | None:
+    """metadata.yaml's ``rosbag2_bagfile_information`` of a bag folder; None without the file.
+
+    Raises
+    ------
+    BagError
+        A metadata.yaml that is not YAML.
+    """
+    meta = folder / "metadata.yaml"
     if not meta.is_file():
-        raise BagError(f"'{path}' is not a rosbag2 bag (no metadata.yaml)")
-    return bag_custom_data(path)
+        return None
+    try:
+        data = yaml.safe_load(meta.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise BagError(f"cannot read '{meta}': {err}") from err
+    return dict(data.get("rosbag2_bagfile_information") or {})
 
 
 def bag_custom_data(path: str | Path) -> dict[str, str]:
@@ -70,16 +90,15 @@ def bag_custom_data(path: str | Path) -> dict[str, str]:
     """
     path = Path(path)
     folder = path if path.is_dir() else path.parent
-    meta, side = folder / "metadata.yaml", folder / "custom_data.yaml"
-    try:
-        if meta.is_file():
-            data = yaml.safe_load(meta.read_text()) or {}
-            return {str(k): str(v) for k, v in (data.get("rosbag2_bagfile_information", {})
-                                                .get("custom_data") or {}).items()}
-        if side.is_file():
+    meta = _metadata(folder)
+    if meta is not None:
+        return {str(k): str(v) for k, v in (meta.get("custom_data") or {}).items()}
+    side = folder / "custom_data.yaml"
+    if side.is_file():
+        try:
             return {str(k): str(v) for k, v in (yaml.safe_load(side.read_text()) or {}).items()}
-    except yaml.YAMLError as err:
-        raise BagError(f"cannot read the run description of '{folder}': {err}") from err
+        except yaml.YAMLError as err:
+            raise BagError(f"cannot read the run description of '{folder}': {err}") from err
     return {}
 
 
@@ -119,25 +138,6 @@ def _header_first(ts: Any, msgtype: str) -> bool:
         return False
 
 
-def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:
-    """(topic, log time [ns], message) in time order, streamed; stamps and log times relative
-    to the run's tick 0 (:func:`stamp_origin_ns`)."""
-    path = Path(path)
-    origin = stamp_origin_ns(path) if path.exists() else 0
-    try:
-        with AnyReader([path], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            shift = {c.topic: bool(origin) and _header_first(reader.typestore, c.msgtype) for c in conns}
-            for conn, t, raw in reader.messages(connections=conns):
-                if shift[conn.topic]:
-                    raw, t = shift_header_stamp(raw, -origin, conn.topic), t - origin
-                yield conn.topic, t, reader.deserialize(raw, conn.msgtype)
-    except BagError:
-        raise
-    except Exception as err:  # rosbags raises its own families; name the bag
-        raise BagError(f"cannot read bag '{path}': {err}") from err
-
-
 def _file_index(f: Path) -> tuple[int, str]:
     m = re.search(r"_(\d+)\.mcap$", f.name)
     return (int(m.group(1)) if m else -1, f.name)
@@ -160,16 +160,13 @@ def mcap_files(path: str | Path) -> list[Path]:
     files = sorted(path.glob("*.mcap"), key=_file_index) if path.is_dir() else []
     if not files:
         raise BagError(f"'{path}' is neither an .mcap file nor a bag folder with one")
-    meta = path / "metadata.yaml"
-    if meta.is_file():
-        try:
-            listed = (yaml.safe_load(meta.read_text()) or {}).get("rosbag2_bagfile_information", {}) \
-                .get("relative_file_paths") or []
-        except yaml.YAMLError:
-            listed = []
-        named = [path / str(p) for p in listed]
-        if named and all(f.is_file() for f in named):
-            return named
+    try:
+        meta = _metadata(path) or {}
+    except BagError:
+        meta = {}              # a broken metadata.yaml: the files by their index
+    named = [path / str(p) for p in meta.get("relative_file_paths") or []]
+    if named and all(f.is_file() for f in named):
+        return named
     return files
 
 
@@ -189,7 +186,7 @@ def mcap_file(path: Path) -> Path:
 
 @dataclass
 class ReadState:
-    """How far a tolerant read got."""
+    """What a tolerant read learnt of a bag, and how far it got."""
 
     complete: bool = False          # the footer was reached (the writer closed every file)
     error: str = ""                 # why reading stopped early
@@ -197,10 +194,28 @@ class ReadState:
     #: topic -> its MCAP channel metadata (offered_qos_profiles, topic_type_hash)
     channel_metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     files: int = 0                  # files read (a split bag has several)
+    #: topic -> message type, in the order of their channels in the bag
+    topics: dict[str, str] = field(default_factory=dict)
+    #: [ns] per unit read (a chunk, or a message outside one), in file order: its earliest log time
+    starts: list[int] = field(default_factory=list)
+
+    def qos(self) -> dict[str, list[Qos]]:
+        """Topic -> the offered QoS profiles recorded in its channel's metadata ([] where none).
+
+        Raises
+        ------
+        BagError
+            Profiles that do not parse.
+        """
+        return {t: parse_profiles(self.channel_metadata.get(t, {}).get("offered_qos_profiles"))
+                for t in self.topics}
 
 
-def iter_mcap_raw(path: str | Path, state: ReadState | None = None
-                  ) -> Iterator[tuple[str, str, int, bytes]]:
+#: (topic, message type, log time [ns], CDR bytes)
+Raw = tuple[str, str, int, bytes]
+
+
+def iter_mcap_raw(path: str | Path, state: ReadState | None = None) -> Iterator[Raw]:
     """(topic, message type, log time [ns], CDR bytes) in file order, tolerant of a cut file.
 
     Reads with ``mcap``'s non-seeking :class:`~mcap.stream_reader.StreamReader`, so neither
@@ -208,40 +223,66 @@ def iter_mcap_raw(path: str | Path, state: ReadState | None = None
     message of its complete chunks and then stops (``state.error`` says why). The files of
     a split bag are read one after the other; ``state.complete`` holds when every one of
     them ends in its footer.
+
+    Raises
+    ------
+    BagError
+        Neither an .mcap file nor a bag folder with one.
     """
-    state = state if state is not None else ReadState()
+    for unit in _units(path, state if state is not None else ReadState()):
+        yield from unit
+
+
+def _units(path: str | Path, state: ReadState) -> Iterator[list[Raw]]:
+    """The messages of the bag's units (a chunk, or a message outside one) in file order; each
+    unit's earliest log time is appended to ``state.starts`` as it is read."""
     files = mcap_files(Path(path))
     complete = True
     for f in files:
-        ok = yield from _iter_one(f, state, len(files) > 1)
+        ok = yield from _file_units(f, state, len(files) > 1)
         complete = complete and ok
         state.files += 1
     state.complete = complete
 
 
-def _iter_one(path: Path, state: ReadState, named: bool) -> Generator[tuple[str, str, int, bytes], None, bool]:
+def _file_units(path: Path, state: ReadState, named: bool) -> Generator[list[Raw], None, bool]:
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Footer, Message, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Chunk, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
 
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
+
+    def take(rec: Any, out: list[Raw]) -> None:
+        if isinstance(rec, Message):
+            topic, msgtype = channels[rec.channel_id]
+            out.append((topic, msgtype, rec.log_time, rec.data))
+        elif isinstance(rec, Schema):
+            schemas[rec.id] = rec.name
+            state.schemas[rec.name] = rec.data.decode("utf-8", "replace") if rec.encoding == "ros2msg" else ""
+        elif isinstance(rec, Channel):
+            channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+            state.channel_metadata.setdefault(rec.topic, dict(rec.metadata))
+            state.topics.setdefault(rec.topic, channels[rec.id][1])
+
     footer = False
     with open(path, "rb") as fh:
-        reader = StreamReader(fh, validate_crcs=False)
+        reader = StreamReader(fh, emit_chunks=True, validate_crcs=False)
         try:
             for rec in reader.records:
-                if isinstance(rec, Message):
-                    topic, msgtype = channels[rec.channel_id]
-                    yield topic, msgtype, rec.log_time, rec.data
-                elif isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                    state.schemas[rec.name] = rec.data.decode("utf-8", "replace") if rec.encoding == "ros2msg" else ""
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
-                    state.channel_metadata.setdefault(rec.topic, dict(rec.metadata))
+                unit: list[Raw] = []
+                if isinstance(rec, Chunk):
+                    state.starts.append(rec.message_start_time)
+                    for inner in breakup_chunk(rec):
+                        take(inner, unit)
                 elif isinstance(rec, Footer):
                     footer = True
+                else:
+                    if isinstance(rec, Message):
+                        state.starts.append(rec.log_time)
+                    take(rec, unit)
+                if unit:
+                    yield unit
         except (McapError, EOFError, ValueError, OSError, KeyError, struct.error, RuntimeError) as err:
             # a cut file ends inside a record (EndOfFile, short read) or inside a chunk
             # (bad length, a decompressor's error): what came before stays valid
@@ -250,38 +291,107 @@ def _iter_one(path: Path, state: ReadState, named: bool) -> Generator[tuple[str,
     return footer
 
 
+def survey(path: str | Path) -> ReadState:
+    """A bag read through once without decoding: its topics and types, their channels' QoS,
+    its schemas and the log-time bounds :func:`iter_raw` orders by.
+
+    Raises
+    ------
+    BagError
+        Neither an .mcap file nor a bag folder with one.
+    """
+    state = ReadState()
+    for _ in _units(path, state):
+        pass
+    return state
+
+
 def topic_types(path: str | Path) -> dict[str, str]:
-    """Topic -> message type of a bag."""
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag '{path}' does not exist")
-    with AnyReader([Path(path)], default_typestore=typestore()) as reader:
-        return {c.topic: c.msgtype for c in reader.connections}
+    """Topic -> message type of a bag (a cut one: of what its complete chunks hold)."""
+    return survey(path).topics
 
 
-def topic_qos(path: str | Path) -> dict[str, list[Any]]:
+def topic_qos(path: str | Path) -> dict[str, list[Qos]]:
     """Topic -> the offered QoS profiles recorded for it (rosbags' ``Qos``; [] where none),
-    as rosbag2 reads them (metadata.yaml, else each MCAP channel's metadata)."""
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag '{path}' does not exist")
-    out: dict[str, list[Any]] = {}
-    with AnyReader([path], default_typestore=typestore()) as reader:
-        for c in reader.connections:
-            out.setdefault(c.topic, list(getattr(c.ext, "offered_qos_profiles", []) or []))
-    return out
+    from each MCAP channel's metadata."""
+    return survey(path).qos()
 
 
-def iter_raw(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, message type, log time [ns], CDR bytes) in time order, streamed."""
-    path = Path(path)
-    try:
-        with AnyReader([path], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections if topics is None or c.topic in topics]
-            for conn, t, raw in reader.messages(connections=conns):
-                yield conn.topic, conn.msgtype, t, raw
-    except Exception as err:
-        raise BagError(f"cannot read bag '{path}': {err}") from err
+def iter_raw(path: str | Path, topics: Iterable[str] | None = None, surveyed: ReadState | None = None,
+             state: ReadState | None = None) -> Iterator[Raw]:
+    """(topic, message type, log time [ns], CDR bytes) in log-time order, streamed; messages of
+    one log time in file order (the order they were recorded in). A cut file: what its
+    complete chunks hold.
+
+    Parameters
+    ----------
+    path : path
+        The bag folder or an .mcap file.
+    topics : iterable of str, optional
+        Only these topics (default every one).
+    surveyed : ReadState, optional
+        The bag's :func:`survey` (made here when not given): every unit's earliest log time,
+        so a message is released as soon as no later unit can hold an earlier one.
+    state : ReadState, optional
+        Filled by this read (schemas, how far it got).
+
+    Raises
+    ------
+    BagError
+        Neither an .mcap file nor a bag folder with one.
+    """
+    starts = (surveyed if surveyed is not None else survey(path)).starts
+    floors = list(starts)
+    for i in range(len(floors) - 2, -1, -1):       # the earliest log time of this unit or any later
+        floors[i] = min(floors[i], floors[i + 1])
+    wanted = None if topics is None else set(topics)
+    state = state if state is not None else ReadState()
+    held: list[tuple[int, int, Raw]] = []
+    n = 0
+    for i, unit in enumerate(_units(path, state)):
+        # a unit the survey did not see (the bag grew since): no later bound than its own start
+        floor = floors[i] if i < len(floors) else state.starts[i]
+        while held and held[0][0] <= floor:
+            yield heapq.heappop(held)[2]
+        for m in unit:
+            if wanted is None or m[0] in wanted:
+                heapq.heappush(held, (m[2], n, m))
+                n += 1
+    while held:
+        yield heapq.heappop(held)[2]
+
+
+def _decoded(raw: Iterable[Raw], schemas: dict[str, str], origin: int) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log time [ns], message) of raw messages, decoded with the bag's own definitions
+    (:class:`~feed_axis_sim.bag.typestore.BagTypes`); header stamps and log times moved to
+    the run's tick 0 ``origin``.
+
+    Raises
+    ------
+    CdrError
+        A payload in another encapsulation than CDR_LE / CDR_BE (names the topic).
+    """
+    types = BagTypes(schemas)
+    shift: dict[tuple[str, str], bool] = {}
+    for topic, msgtype, t, data in raw:
+        little_endian(data, topic)
+        ts = types.get(msgtype)
+        if origin and shift.setdefault((topic, msgtype), _header_first(ts, msgtype)):
+            data = shift_header_stamp(data, -origin, topic)
+        yield topic, t - origin, ts.deserialize_cdr(data, msgtype)
+
+
+def iter_messages(path: str | Path, topics: list[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log time [ns], message) in log-time order (:func:`iter_raw`), streamed; stamps
+    and log times relative to the run's tick 0 (:func:`stamp_origin_ns`).
+
+    Raises
+    ------
+    BagError
+        Not a bag; a payload in another encapsulation than CDR (``CdrError``).
+    """
+    state = ReadState()
+    yield from _decoded(iter_raw(path, topics, state=state), state.schemas, stamp_origin_ns(path))
 
 
 def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple[str, int, Any]]:
@@ -298,16 +408,8 @@ def iter_bag(path: str | Path, state: ReadState | None = None) -> Iterator[tuple
         A payload in another encapsulation than CDR_LE / CDR_BE (names the topic).
     """
     state = state if state is not None else ReadState()
-    types = BagTypes(state.schemas)
-    origin = stamp_origin_ns(path)
-    shift: dict[tuple[str, str], bool] = {}
-    for topic, msgtype, t, data in iter_mcap_raw(path, state):
-        little_endian(data, topic)
-        ts = types.get(msgtype)
-        if origin and shift.setdefault((topic, msgtype), _header_first(ts, msgtype)):
-            data = shift_header_stamp(data, -origin, topic)
-        msg = ts.deserialize_cdr(data, msgtype)
-        yield topic, _stamp(msg, t - origin), msg
+    for topic, t, msg in _decoded(iter_mcap_raw(path, state), state.schemas, stamp_origin_ns(path)):
+        yield topic, _stamp(msg, t), msg
 
 
 def _stamp(msg: Any, log_time: int) -> int:
@@ -365,9 +467,16 @@ def iter_payloads(path: str | Path, state: ReadState, decoded: frozenset[str] = 
 
 
 def read_run(path: str | Path, topics: list[str] | None = None) -> RecordedRun:
-    """A bag read whole (short runs: tests, replay), messages keyed by topic base name."""
+    """A bag read whole (short runs: tests, replay), messages keyed by topic base name, each
+    topic's in log-time order (:func:`iter_messages`); a cut bag: what its complete chunks hold.
+
+    Raises
+    ------
+    BagError
+        Not a bag; a payload in another encapsulation than CDR (``CdrError``).
+    """
     path = Path(path)
-    info = _custom_data(path)
+    info = bag_custom_data(path)
     msgs: dict[str, list[Any]] = {}
     for topic, _, msg in iter_messages(path, topics):
         # keyed by the topic's base name: a bag holds one machine, whatever its namespace

@@ -5,8 +5,10 @@ all), ``rate`` (playback speed factor, default 1), ``clock`` (also publish /cloc
 recorded time), ``wait`` (seconds to wait for every played topic to have a subscriber
 before the first message, default 2), ``linger`` (seconds the publishers stay after the
 last message, so late-joining transient-local readers still receive what they keep,
-default 0). Messages go out as the recorded CDR bytes, at their recorded time offsets
-divided by ``rate`` (wall clock). Each topic is published with the QoS its publishers offered
+default 0). Messages go out as the recorded CDR bytes in log-time order
+(:func:`feed_axis_sim.bag.reader.iter_raw`, the reader every tool reads bags with: a split bag
+as one, a bag whose recorder was killed up to its last complete chunk), at their recorded
+time offsets divided by ``rate`` (wall clock). Each topic is published with the QoS its publishers offered
 when it was recorded (:func:`feed_axis_sim.bag.qos.playback_profile`: reliability,
 durability, deadline and liveliness as recorded; so run_status is replayed transient local);
 a topic recorded without profiles, or with offers that disagree, goes out reliable and
@@ -27,7 +29,7 @@ from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.params import ParameterError
 from feed_axis_sim.bag.cdr import little_endian
 from feed_axis_sim.bag.qos import playback_profile
-from feed_axis_sim.bag.reader import iter_raw, topic_qos, topic_types
+from feed_axis_sim.bag.reader import iter_raw, survey
 from feed_axis_sim.nodes.interfaces import message_class
 from feed_axis_sim.nodes.qos import stream_qos, to_rclpy
 from feed_axis_sim.basics.timebase import seconds, split_ns
@@ -65,7 +67,11 @@ class BagPlayer(Node):
             raise ParameterError("rate", f"must be > 0, got {self.rate}")
         if self.wait < 0 or self.linger < 0:
             raise ParameterError("wait" if self.wait < 0 else "linger", f"must be >= 0 s, got {min(self.wait, self.linger)}")
-        types = topic_types(self.bag)
+        self.survey = survey(self.bag)
+        if not self.survey.complete:
+            self.get_logger().warning(f"bag '{self.bag}' ends early ({self.survey.error or 'no footer'}): "
+                                      "playing what its complete chunks hold")
+        types = self.survey.topics
         named = [x for x in topics if x]
         self.topics: list[str] = [t for t in types if not named or t in topics]
         if not named:
@@ -76,7 +82,7 @@ class BagPlayer(Node):
                 self.get_logger().warning("not played (message package not installed): " + ", ".join(
                     f"{t} ({types[t]})" for t in missing))
             self.topics = [t for t in self.topics if t not in missing]
-        recorded = topic_qos(self.bag)
+        recorded = self.survey.qos()
         self.qos = {t: playback_qos(recorded.get(t, [])) for t in self.topics}
         self.pubs: dict[str, Any] = {t: self.create_publisher(message_class(types[t]), t, self.qos[t])
                                      for t in self.topics}
@@ -98,7 +104,7 @@ class BagPlayer(Node):
     def play(self) -> int:
         t0_bag = None
         t0_wall = time.monotonic()
-        for topic, _, t, raw in iter_raw(self.bag, self.topics):
+        for topic, _, t, raw in iter_raw(self.bag, self.topics, self.survey):
             if t0_bag is None:
                 t0_bag = t
             due = t0_wall + seconds(t - t0_bag) / self.rate
