@@ -28,7 +28,7 @@ from feed_axis_sim.bag.typestore import BagTypes
 from feed_axis_sim.basics.rosyaml import load_ros_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "survey", "mcap_file", "mcap_files", "topic_qos", "iter_bag", "iter_payloads",
+           "ReadState", "survey", "mcap_files", "topic_qos", "iter_bag", "iter_payloads",
            "bag_custom_data", "stamp_origin_ns"]
 
 #: how many messages from a bag's start :func:`stamp_origin_ns` reads for the plant's RUNNING
@@ -168,20 +168,6 @@ def mcap_files(path: str | Path) -> list[Path]:
     if named and all(f.is_file() for f in named):
         return named
     return files
-
-
-def mcap_file(path: Path) -> Path:
-    """The .mcap of a single-file bag folder (or the file itself).
-
-    Raises
-    ------
-    BagError
-        No .mcap, or a split bag (several files: :func:`mcap_files`).
-    """
-    files = mcap_files(path)
-    if len(files) > 1:
-        raise BagError(f"bag '{path}' is split into {len(files)} files; read it with mcap_files")
-    return files[0]
 
 
 @dataclass
