@@ -219,19 +219,21 @@ def iter_mcap_raw(path: str | Path, state: ReadState | None = None) -> Iterator[
         yield from unit
 
 
-def _units(path: str | Path, state: ReadState) -> Iterator[list[Raw]]:
+def _units(path: str | Path, state: ReadState, contents: bool = True) -> Iterator[list[Raw]]:
     """The messages of the bag's units (a chunk, or a message outside one) in file order; each
-    unit's earliest log time is appended to ``state.starts`` as it is read."""
+    unit's earliest log time is appended to ``state.starts`` as it is read. Without
+    ``contents`` the chunks are not opened: only their bounds (no messages, and no channel or
+    schema that stands inside a chunk)."""
     files = mcap_files(Path(path))
     complete = True
     for f in files:
-        ok = yield from _file_units(f, state, len(files) > 1)
+        ok = yield from _file_units(f, state, len(files) > 1, contents)
         complete = complete and ok
         state.files += 1
     state.complete = complete
 
 
-def _file_units(path: Path, state: ReadState, named: bool) -> Generator[list[Raw], None, bool]:
+def _file_units(path: Path, state: ReadState, named: bool, contents: bool) -> Generator[list[Raw], None, bool]:
     from mcap.exceptions import McapError
     from mcap.records import Channel, Chunk, Footer, Message, Schema
     from mcap.stream_reader import StreamReader, breakup_chunk
@@ -259,13 +261,15 @@ def _file_units(path: Path, state: ReadState, named: bool) -> Generator[list[Raw
                 unit: list[Raw] = []
                 if isinstance(rec, Chunk):
                     state.starts.append(rec.message_start_time)
-                    for inner in breakup_chunk(rec):
+                    for inner in breakup_chunk(rec) if contents else ():
                         take(inner, unit)
                 elif isinstance(rec, Footer):
                     footer = True
+                elif isinstance(rec, Message):
+                    state.starts.append(rec.log_time)
+                    if contents:
+                        take(rec, unit)
                 else:
-                    if isinstance(rec, Message):
-                        state.starts.append(rec.log_time)
                     take(rec, unit)
                 if unit:
                     yield unit
@@ -316,8 +320,9 @@ def iter_raw(path: str | Path, topics: Iterable[str] | None = None, surveyed: Re
     topics : iterable of str, optional
         Only these topics (default every one).
     surveyed : ReadState, optional
-        The bag's :func:`survey` (made here when not given): every unit's earliest log time,
-        so a message is released as soon as no later unit can hold an earlier one.
+        The bag's :func:`survey` (its units' bounds are read here when not given): every
+        unit's earliest log time, so a message is released as soon as no later unit can hold
+        an earlier one.
     state : ReadState, optional
         Filled by this read (schemas, how far it got).
 
@@ -326,7 +331,11 @@ def iter_raw(path: str | Path, topics: Iterable[str] | None = None, surveyed: Re
     BagError
         Neither an .mcap file nor a bag folder with one.
     """
-    starts = (surveyed if surveyed is not None else survey(path)).starts
+    if surveyed is None:            # the bounds alone: the chunks' headers, not their contents
+        surveyed = ReadState()
+        for _ in _units(path, surveyed, contents=False):
+            pass
+    starts = surveyed.starts
     floors = list(starts)
     for i in range(len(floors) - 2, -1, -1):       # the earliest log time of this unit or any later
         floors[i] = min(floors[i], floors[i + 1])
@@ -334,9 +343,10 @@ def iter_raw(path: str | Path, topics: Iterable[str] | None = None, surveyed: Re
     state = state if state is not None else ReadState()
     held: list[tuple[int, int, Raw]] = []
     n = 0
-    for i, unit in enumerate(_units(path, state)):
+    for unit in _units(path, state):
+        j = len(state.starts) - 1          # this unit's place among the bag's units
         # a unit the survey did not see (the bag grew since): no later bound than its own start
-        floor = floors[i] if i < len(floors) else state.starts[i]
+        floor = floors[j] if j < len(floors) else state.starts[j]
         while held and held[0][0] <= floor:
             yield heapq.heappop(held)[2]
         for m in unit:
