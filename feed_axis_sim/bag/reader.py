@@ -28,7 +28,7 @@ from feed_axis_sim.bag.typestore import BagTypes
 from feed_axis_sim.basics.rosyaml import load_ros_yaml
 
 __all__ = ["RecordedRun", "read_run", "iter_messages", "iter_raw", "topic_types", "iter_mcap_raw",
-           "ReadState", "survey", "mcap_files", "topic_qos", "iter_bag", "iter_payloads",
+           "ReadState", "survey", "mcap_files", "iter_bag", "iter_payloads",
            "bag_custom_data", "stamp_origin_ns"]
 
 #: how many messages from a bag's start :func:`stamp_origin_ns` reads for the plant's RUNNING
@@ -299,12 +299,6 @@ def survey(path: str | Path) -> ReadState:
 def topic_types(path: str | Path) -> dict[str, str]:
     """Topic -> message type of a bag (a cut one: of what its complete chunks hold)."""
     return survey(path).topics
-
-
-def topic_qos(path: str | Path) -> dict[str, list[Qos]]:
-    """Topic -> the offered QoS profiles recorded for it (rosbags' ``Qos``; [] where none),
-    from each MCAP channel's metadata."""
-    return survey(path).qos()
 
 
 def iter_raw(path: str | Path, topics: Iterable[str] | None = None, surveyed: ReadState | None = None,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from feed_axis_sim.analysis.analyzer import analyze_run
-from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw, iter_raw, read_run, survey, topic_qos, topic_types
+from feed_axis_sim.bag.reader import ReadState, iter_mcap_raw, iter_raw, read_run, survey, topic_types
 from feed_axis_sim.bag.typestore import MSG_PACKAGE
 from feed_axis_sim.bag.writer import BagWriter
 from feed_axis_sim.basics.records import StateSample
@@ -87,7 +87,7 @@ def test_a_killed_recording_reads_through_every_reader_as_far_as_analyze_reads_i
     res = analyze_run(killed).result
     assert res["truncated"] and res["messages"]["/state"]["received"] == 500
     assert topic_types(killed) == {"/state": STATE}
-    assert set(topic_qos(killed)) == {"/state"}
+    assert set(survey(killed).qos()) == {"/state"}
     timed = list(iter_raw(killed))
     assert sorted(timed, key=lambda m: (m[0], m[2])) == sorted(stream, key=lambda m: (m[0], m[2]))
     assert [m[2] for m in timed] == sorted(m[2] for m in stream)
