@@ -11,11 +11,12 @@ custom_data.yaml a killed writer leaves).
 from __future__ import annotations
 
 import heapq
+import io
 import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Generator, Iterable, Iterator
+from typing import Any, Callable, Generator, Iterable, Iterator
 
 import yaml
 
@@ -236,7 +237,7 @@ def _units(path: str | Path, state: ReadState, contents: bool = True) -> Iterato
 def _file_units(path: Path, state: ReadState, named: bool, contents: bool) -> Generator[list[Raw], None, bool]:
     from mcap.exceptions import McapError
     from mcap.records import Channel, Chunk, Footer, Message, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.stream_reader import StreamReader
 
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
@@ -261,8 +262,8 @@ def _file_units(path: Path, state: ReadState, named: bool, contents: bool) -> Ge
                 unit: list[Raw] = []
                 if isinstance(rec, Chunk):
                     state.starts.append(rec.message_start_time)
-                    for inner in breakup_chunk(rec) if contents else ():
-                        take(inner, unit)
+                    if contents:
+                        _chunk_contents(rec, channels, take, unit)
                 elif isinstance(rec, Footer):
                     footer = True
                 elif isinstance(rec, Message):
@@ -279,6 +280,41 @@ def _file_units(path: Path, state: ReadState, named: bool, contents: bool) -> Ge
             why = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
             state.error = f"{path.name}: {why}" if named else why
     return footer
+
+
+#: an MCAP record's opcode and length; a message's channel, sequence and log time
+_RECORD = struct.Struct("<BQ")
+_MESSAGE = struct.Struct("<HIQ")
+_MESSAGE_HEAD = 22          # channel (2), sequence (4), log time (8), publish time (8)
+
+
+def _chunk_contents(chunk: Any, channels: dict[int, tuple[str, str]], take: Callable[[Any, list[Raw]], None],
+                    unit: list[Raw]) -> None:
+    """The records of a chunk into ``unit``: its messages unpacked in place (mcap's
+    ``breakup_chunk`` builds an object per message, most of a read's time), its schemas and
+    channels through ``take`` as mcap reads them."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.records import Channel, Schema
+    from mcap.stream_reader import get_chunk_data_stream
+
+    stream, size = get_chunk_data_stream(chunk)
+    data = stream.read(size)
+    pos = 0
+    while pos < size:
+        op, length = _RECORD.unpack_from(data, pos)
+        pos += _RECORD.size
+        end = pos + length
+        if end > size:
+            raise ValueError(f"a record of {length} bytes runs past the end of its chunk")
+        if op == Opcode.MESSAGE:
+            channel, _, log_time = _MESSAGE.unpack_from(data, pos)
+            topic, msgtype = channels[channel]
+            unit.append((topic, msgtype, log_time, data[pos + _MESSAGE_HEAD:end]))
+        elif op == Opcode.SCHEMA or op == Opcode.CHANNEL:
+            record = (Schema if op == Opcode.SCHEMA else Channel).read(ReadDataStream(io.BytesIO(data[pos:end])))
+            take(record, unit)
+        pos = end
 
 
 def survey(path: str | Path) -> ReadState:
