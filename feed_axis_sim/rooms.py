@@ -35,7 +35,9 @@ FLOORS: tuple[tuple[str, ...], ...] = (
 #: accepts them and fails when one is gone (take it out of this list) or a new one appears
 DEBTS: tuple[tuple[str, str, str], ...] = (
     ("feed_axis_sim.bag.scene", "feed_axis_sim.description.kinematics",
-     "the bag's TF scene needs the robot kinematics: it belongs above the description, not in bag"),
+     "the bag's TF scene needs the robot kinematics: it belongs above the description, not in bag "
+     "(sim.batch.simulate imports run_scene from here, below the description: it has to take the scene "
+     "from its caller first)"),
     ("feed_axis_sim.bag.scene", "feed_axis_sim.description.model", "as above"),
     ("feed_axis_sim.bag.scene", "feed_axis_sim.params", "as above (the machine's parameters)"),
 )
