@@ -12,7 +12,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from feed_axis_sim import exit_codes
 from feed_axis_sim.bag.errors import BagError
@@ -20,6 +20,9 @@ from feed_axis_sim.models.base import DivergenceError
 from feed_axis_sim.param_client import ANSWER_TIMEOUT_S
 from feed_axis_sim.params import (ParameterError, RunConfig, load_run_config, parse_run_config,
                                   parse_value, realtime_profile, set_by_name)
+
+if TYPE_CHECKING:
+    from feed_axis_sim.bag.scene import SceneFramesLike
 
 __all__ = ["main"]
 
@@ -163,6 +166,15 @@ def _node_metrics(reports: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _scene(cfg: RunConfig) -> SceneFramesLike | None:
+    """The frames of the bag's scene, or None with one line on stderr saying why it has none."""
+    from feed_axis_sim.description.scene import run_scene
+    frames, why = run_scene(cfg)
+    if why:
+        print(f"feed-axis-sim: warning: {why}", file=sys.stderr)
+    return frames
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from feed_axis_sim.analysis.metrics import batch_metrics
     from feed_axis_sim.sim.batch import simulate
@@ -177,7 +189,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     res = simulate(cfg, bag, sys.argv,
                    progress=lambda k, n: prog(k * cfg.rates.control_period, n * cfg.rates.control_period,
-                                              time.perf_counter() - start))
+                                              time.perf_counter() - start),
+                   scene=_scene(cfg) if bag else None)
     prog.close()
     metrics = batch_metrics(res, cfg)
     s = _summary(cfg.machine, "batch", res.ticks * cfg.rates.control_period, res.wall_time_s,

@@ -33,14 +33,7 @@ FLOORS: tuple[tuple[str, ...], ...] = (
 
 #: imports that break the contract today, each (importer, imported module) with why; the check
 #: accepts them and fails when one is gone (take it out of this list) or a new one appears
-DEBTS: tuple[tuple[str, str, str], ...] = (
-    ("feed_axis_sim.bag.scene", "feed_axis_sim.description.kinematics",
-     "the bag's TF scene needs the robot kinematics: it belongs above the description, not in bag "
-     "(sim.batch.simulate imports run_scene from here, below the description: it has to take the scene "
-     "from its caller first)"),
-    ("feed_axis_sim.bag.scene", "feed_axis_sim.description.model", "as above"),
-    ("feed_axis_sim.bag.scene", "feed_axis_sim.params", "as above (the machine's parameters)"),
-)
+DEBTS: tuple[tuple[str, str, str], ...] = ()
 
 #: the module whose imports make the launch path, and the rooms it must not reach
 LAUNCH_PATH_ROOT = "launch_description"

@@ -167,10 +167,11 @@ def gantry_scene_figure(bag: Path, path: Path, magnification: float) -> Path:
 
 
 def _gantry_bag(tmp: Path) -> tuple[Path, Any]:
+    from feed_axis_sim.description.scene import run_scene
     from feed_axis_sim.sim.batch import simulate
     cfg = _config("gantry.yaml")
     bag = tmp / "gantry_xz"
-    simulate(cfg, record=bag, keep=False)
+    simulate(cfg, record=bag, keep=False, scene=run_scene(cfg)[0])
     return bag, cfg
 
 

@@ -12,7 +12,8 @@ What robot_state_publisher and the suite publish live, computed from what the ba
   setpoints) and ``tcp_actual`` = nominal + ``ros.tcp_magnification`` x deviation, both children
   of the base frame (``ros.frame_id``), at the rate of ``joint_states`` (``rates.joint_states_hz``).
 
-The topics are relative to the machine's namespace (``/tf`` for a machine in the root
+The frames come from :mod:`feed_axis_sim.description.scene` (the URDF and its kinematics); this
+module writes them. The topics are relative to the machine's namespace (``/tf`` for a machine in the root
 namespace, ``/NS/tf`` for a namespaced one, as multi-robot setups remap tf), so a namespaced
 bag holds only its own topics.
 """
@@ -21,19 +22,16 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence, Union
+from typing import Any, Callable, Protocol, Sequence, Union
 
 import numpy as np
 
 from feed_axis_sim.bag.cdr import header_stamp_seq
 from feed_axis_sim.bag.typestore import typestore
-from feed_axis_sim.description.kinematics import UrdfJoint, UrdfTree, quaternion
-from feed_axis_sim.description.model import TCP_ACTUAL, TCP_NOMINAL
-from feed_axis_sim.params import RunConfig
 from feed_axis_sim.basics.timebase import split_ns
 from feed_axis_sim.typing import FloatArray
 
-__all__ = ["SceneFrames", "SceneWriter", "scene_topics", "run_scene", "tf_message", "tf_cdr", "tcp_frames", "TF_TYPE", "STRING_TYPE", "Frame"]
+__all__ = ["SceneFramesLike", "SceneWriter", "scene_topics", "tf_message", "tf_cdr", "TF_TYPE", "STRING_TYPE", "Frame"]
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 STRING_TYPE = "std_msgs/msg/String"
@@ -57,60 +55,26 @@ class Frame:
     rotation: tuple[float, float, float, float]
 
 
-def _frame(j: UrdfJoint, q: float) -> Frame:
-    t, R = j.transform(q)
-    return Frame(j.parent, j.child, (float(t[0]), float(t[1]), float(t[2])), quaternion(R))
+class SceneFramesLike(Protocol):
+    """The frames of one machine's run, as :class:`SceneWriter` writes them
+    (:class:`feed_axis_sim.description.scene.SceneFrames`)."""
 
-
-class SceneFrames:
-    """The frames of one machine's run (pure computation; :class:`SceneWriter` writes them).
-
-    Parameters
-    ----------
-    cfg : RunConfig
-        The run's configuration (joint names, base frame, magnification, rates).
-    urdf : str
-        The machine's URDF (:func:`feed_axis_sim.description.render`).
-    """
-
-    def __init__(self, cfg: RunConfig, urdf: str) -> None:
-        self.urdf = urdf
-        self.tree = UrdfTree(urdf)
-        self.base = cfg.ros.frame_id
-        if self.tree.root != self.base:
-            raise ValueError(f"the URDF's root link is '{self.tree.root}', the run's frame_id '{self.base}'")
-        self.joint_names = tuple(cfg.ros.joint_names)
-        moving = {j.name for j in self.tree.moving}
-        if moving != set(self.joint_names):
-            raise ValueError(f"the URDF's prismatic joints {sorted(moving)} are not ros.joint_names {self.joint_names}")
-        self.magnification = cfg.ros.tcp_magnification
-        r = cfg.rates
-        # the rate of joint_states, as robot_state_publisher would publish from it
-        self.state_every = max(1, r.control_hz // r.joint_states_hz)
-        self.deviation_every = max(1, r.monitor_hz // r.joint_states_hz)
+    #: the machine's URDF
+    urdf: str
+    #: the prismatic joints, in ``ros.joint_names`` order
+    joint_names: tuple[str, ...]
+    #: every how many states, and deviations, a ``tf`` goes out (the joint_states rate)
+    state_every: int
+    deviation_every: int
 
     def static_frames(self) -> list[Frame]:
         """The URDF's fixed joints."""
-        return [_frame(j, 0.0) for j in self.tree.fixed]
 
     def joint_frames(self, positions: Vector) -> list[Frame]:
-        """The URDF's prismatic joints at the axis positions [m] (in ``ros.joint_names`` order)."""
-        q = dict(zip(self.joint_names, (float(p) for p in positions)))
-        return [_frame(j, q[j.name]) for j in self.tree.moving]
+        """The prismatic joints at the axis positions [m]."""
 
     def tcp_frames(self, nominal: Vector, deviation: Vector) -> list[Frame]:
-        """``tcp_nominal`` and ``tcp_actual`` (:func:`tcp_frames`)."""
-        return tcp_frames(self.base, self.magnification, nominal, deviation)
-
-
-def tcp_frames(base: str, magnification: float, nominal: Vector, deviation: Vector) -> list[Frame]:
-    """``tcp_nominal`` at the nominal TCP [m] and ``tcp_actual`` at nominal + magnification x
-    deviation [m], both children of ``base``, unrotated."""
-    nom = np.asarray(nominal, dtype=float)
-    act = nom + magnification * np.asarray(deviation, dtype=float)
-    ident = (0.0, 0.0, 0.0, 1.0)
-    return [Frame(base, TCP_NOMINAL, (float(nom[0]), float(nom[1]), float(nom[2])), ident),
-            Frame(base, TCP_ACTUAL, (float(act[0]), float(act[1]), float(act[2])), ident)]
+        """``tcp_nominal`` and ``tcp_actual``."""
 
 
 def tf_message(ts: Any, stamp_ns: int, frames: Sequence[Frame]) -> Any:
@@ -160,15 +124,15 @@ class SceneWriter:
 
     Parameters
     ----------
-    frames : SceneFrames
-        The machine's frames.
+    frames : SceneFramesLike
+        The machine's frames (:func:`feed_axis_sim.description.scene.run_scene`).
     write : callable
         ``write(topic, stamp_ns, cdr_bytes)`` (:meth:`feed_axis_sim.bag.writer.BagWriter.write_cdr`).
     namespace : str
         The machine's namespace (the scene topics are relative to it).
     """
 
-    def __init__(self, frames: SceneFrames, write: Callable[[str, int, bytes], None], namespace: str = "") -> None:
+    def __init__(self, frames: SceneFramesLike, write: Callable[[str, int, bytes], None], namespace: str = "") -> None:
         self.frames, self.write = frames, write
         self.ts = typestore()
         self.topics = scene_topics(namespace)
@@ -254,16 +218,3 @@ class _FieldDecoder:
             msg = self.ts.deserialize_cdr(data, self.msgtype)
             return [np.asarray(getattr(msg, f), dtype=float) for f in self.fields]
         return [np.asarray(cols[f][0], dtype=float) for f in self.fields]
-
-
-def run_scene(cfg: RunConfig) -> tuple[SceneFrames | None, str]:
-    """The frames of the run of ``cfg``, or None and why the bag will have no scene (xacro not
-    installed, a description the file cannot give)."""
-    from feed_axis_sim.description.model import render
-    from feed_axis_sim.params import ParameterError
-    try:
-        return SceneFrames(cfg, render(cfg)), ""
-    except ImportError as err:
-        return None, f"no robot_description or tf in the bag: {err.name or 'xacro'} is not installed"
-    except (ParameterError, ValueError) as err:
-        return None, f"no robot_description or tf in the bag: {err}"

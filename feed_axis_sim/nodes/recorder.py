@@ -36,7 +36,8 @@ from feed_axis_sim.bag.cdr import CdrError, header_stamp_ns
 from feed_axis_sim.bag.errors import BagError
 from feed_axis_sim.bag.msgdefs import UnknownType, full_text
 from feed_axis_sim.bag.qos import QosHistory, derived_profile, status_profile, stream_profile
-from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
+from feed_axis_sim.bag.scene import SceneWriter, scene_topics
+from feed_axis_sim.description.scene import run_scene
 from feed_axis_sim.bag.selection import TopicSelection, records_at_start
 from feed_axis_sim.bag.writer import BagWriter, check_record_dir, run_info
 from feed_axis_sim.nodes.interfaces import message_class
@@ -104,7 +105,7 @@ class Recorder(SuiteNode):
         #: derived from the recorded ones (declared with ``bag.add_topic``) is written from here
         self.derived: list[Callable[[str, int, bytes], None]] = []
         # the scene (robot_description, tf_static, tf) computed from the recorded states and
-        # deviations (feed_axis_sim/bag/scene.py): a 3D view plays the bag without tf2_msgs
+        # deviations (feed_axis_sim/description/scene.py, bag/scene.py): a 3D view plays the bag without tf2_msgs
         frames, why = run_scene(self.cfg) if "state" in named_streams else (None, "")
         if why:
             self.get_logger().warning(why)

@@ -15,7 +15,7 @@ from typing import Any
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from feed_axis_sim.bag.scene import tcp_frames
+from feed_axis_sim.description.scene import tcp_frames
 from feed_axis_sim.params import ParameterError
 from feed_axis_sim.basics.timebase import split_ns
 

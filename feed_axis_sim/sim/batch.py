@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from feed_axis_sim.bag.qos import Qos, derived_profile, status_profile, stream_profile
-from feed_axis_sim.bag.scene import SceneWriter, run_scene, scene_topics
+from feed_axis_sim.bag.scene import SceneFramesLike, SceneWriter, scene_topics
 from feed_axis_sim.bag.selection import TopicSelection
 from feed_axis_sim.bag.writer import BagWriter, run_info
 from feed_axis_sim.params import RunConfig, to_plain
@@ -35,7 +35,8 @@ def bag_qos(topics: dict[str, str]) -> dict[str, list[Qos]]:
 
 
 def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: list[str] | None = None,
-             progress: Callable[[int, int], None] | None = None, keep: bool = True) -> BatchResult:
+             progress: Callable[[int, int], None] | None = None, keep: bool = True,
+             scene: SceneFramesLike | None = None) -> BatchResult:
     """Run the configuration ``cfg`` in this process (:func:`run_batch`), optionally recording a bag.
 
     Parameters
@@ -51,6 +52,9 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
         ``progress(tick, ticks)``, called every 1000 control ticks.
     keep : bool
         Also collect every record in the result (``records``).
+    scene : SceneFramesLike, optional
+        The machine's frames (:func:`feed_axis_sim.description.scene.run_scene`): the bag then
+        holds ``robot_description``, ``tf_static`` and ``tf`` from the recorded states and deviations.
 
     Returns
     -------
@@ -62,19 +66,18 @@ def simulate(cfg: RunConfig, record: str | Path | None = None, command_line: lis
         return run_batch(machine, progress=progress, keep=keep)
     topics = bag_topics(machine)
     recorded = {t.lstrip("/") for t in topics}
-    # the scene (robot_description, tf_static, tf) from the recorded states and deviations
-    frames, _ = run_scene(cfg) if "state" in recorded else (None, "")
+    frames = scene if "state" in recorded else None
     info = run_info(cfg.machine, "batch", cfg.sections, to_plain(cfg.rates), command_line, cfg.source)
     rec = cfg.recording
     scene_t = scene_topics() if frames else {}
     with BagWriter(record, {**topics, **scene_t}, info, compression=rec.compression,
                    qos={**bag_qos(topics), **{t: [derived_profile(t)] for t in scene_t}},
                    max_bag_size=rec.max_bag_size, max_bag_duration=rec.max_bag_duration) as bag:
-        scene = SceneWriter(frames, bag.write_cdr) if frames else None
+        writer = SceneWriter(frames, bag.write_cdr) if frames else None
 
         def sink(topic: str, rec: Any) -> None:
             if topic in recorded:
                 bag.write_record("/" + topic, rec)
-                if scene is not None:
-                    scene.record(topic, rec)
+                if writer is not None:
+                    writer.record(topic, rec)
         return run_batch(machine, sink=sink, progress=progress, keep=keep)

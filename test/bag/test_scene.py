@@ -42,13 +42,13 @@ def test_the_fields_read_from_a_recorded_message_are_rosbags_decode(tmp_path):
 def test_the_recorders_cdr_path_writes_what_the_batch_path_writes(tmp_path):
     pytest.importorskip("xacro")
     from feed_axis_sim.bag.reader import iter_raw
-    from feed_axis_sim.bag.scene import run_scene
+    from feed_axis_sim.description.scene import run_scene
     from feed_axis_sim.params import load_run_config
     from feed_axis_sim.sim.batch import simulate
     cfg = load_run_config(ROOT / "config" / "servo_axis.yaml").with_overrides(duration=0.5)
-    simulate(cfg, record=tmp_path / "s", keep=False)
     frames, why = run_scene(cfg)
     assert frames is not None, why
+    simulate(cfg, record=tmp_path / "s", keep=False, scene=frames)
     written: list = []
     w = SceneWriter(frames, lambda *a: written.append(a))
     recorded = []

@@ -118,9 +118,10 @@ RUN_S = {"servo_axis": 0.6, "stepper_stage": 0.0, "gantry": 1.2}
 
 
 def _record(machine: str, path: Path):
+    from feed_axis_sim.description.scene import run_scene
     from feed_axis_sim.sim.batch import simulate
     cfg = load_run_config(ROOT / "config" / f"{machine}.yaml").with_overrides(duration=RUN_S[machine])
-    simulate(cfg, record=path, keep=False)
+    simulate(cfg, record=path, keep=False, scene=run_scene(cfg)[0])
     return path, cfg
 
 
@@ -221,7 +222,7 @@ def test_tcp_actual_minus_nominal_is_the_recorded_deviation_times_the_magnificat
 
 
 def test_the_magnification_is_the_files(tmp_path):
-    from feed_axis_sim.bag.scene import SceneFrames
+    from feed_axis_sim.description.scene import SceneFrames
     from feed_axis_sim.description import render
     m = load_parameter_file(ROOT / "config" / "servo_axis.yaml")
     m["ros"]["tcp_magnification"] = 50.0
@@ -318,7 +319,7 @@ def test_the_docs_figures_are_small_and_each_is_shown_in_the_docs():
 
 
 def test_an_install_without_the_xacro_files_has_no_description_and_says_why(monkeypatch, tmp_path):
-    from feed_axis_sim.bag.scene import run_scene
+    from feed_axis_sim.description.scene import run_scene
     from feed_axis_sim.description import model
     monkeypatch.setattr(model, "urdf_dir", lambda: tmp_path)       # an install without share/.../urdf
     frames, why = run_scene(load_run_config(ROOT / "config" / "servo_axis.yaml"))
