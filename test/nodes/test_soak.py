@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]       # the soak: CI runs it (make test-slow)
 
 ROOT = Path(__file__).resolve().parents[2]
 
