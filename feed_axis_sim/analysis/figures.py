@@ -11,7 +11,7 @@ Each entry of :data:`FIGURES` writes its PNGs into the directory and returns the
 * ``servo_table1``: the kv sweep beside Table 1 (seed 000, Fig. 11), on config/servo_axis_table1.yaml.
 * ``stepper_strokes``: the micro-strokes beside the paper's velocity extrema (seed 001, Figs. 5, 6).
 * ``gantry_table2``, ``gantry_coupling``: Table 2 by shape and the axis coupling beside the paper
-  (seed 002) with the drawings of :mod:`feed_axis_sim.analysis.gantry_studies`. A module with
+  (seed 002) with the drawings of :mod:`feed_axis_sim.analysis.gantry_plots`. A module with
   better drawings registers them in :data:`FIGURES` under these names (the hook).
 """
 from __future__ import annotations
@@ -244,25 +244,14 @@ def _gantry_params() -> Any:
 
 
 def gantry_table2(out: Path) -> list[Path]:
-    """``gantry_table2.png`` (Table 2 by shape, model beside the paper's Test column) and
-    ``gantry_frf.png`` (the TCP receptances, :func:`gantry_studies.plot_modes`)."""
-    from feed_axis_sim.analysis.gantry_studies import MODES_POSITIONS_MM, gantry_modes, plot_modes
-    plt = _plt()
+    """``gantry_table2.png`` (Table 2 by tracked branch beside the paper's Test column, with the
+    errors: :func:`gantry_plots.plot_table2`) and ``gantry_frf.png`` (the TCP receptances,
+    :func:`gantry_plots.plot_modes`)."""
+    from feed_axis_sim.analysis.gantry_modes import MODES_POSITIONS_MM, gantry_modes
+    from feed_axis_sim.analysis.gantry_plots import plot_modes, plot_table2
     res = gantry_modes(_gantry_params(), positions_mm=MODES_POSITIONS_MM[:3])
-    rows = list(res.table2)
-    fig, ax = plt.subplots(figsize=(9, 3.8))
-    xs = np.arange(len(rows))
-    ax.bar(xs - 0.2, [r["table_hz"] for r in rows], 0.4, color="0.6", label="paper, Table 2 (Test)")
-    ax.bar(xs + 0.2, [r["model_hz"] for r in rows], 0.4, color="tab:blue", label="this model (by shape)")
-    ax.set_xticks(xs, [f"z {r['z_mm']:.0f}\norder {r['order']}" for r in rows], fontsize=7)
-    ax.set_ylabel("natural frequency [Hz]")
-    ax.legend(fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    ax.set_title("Gantry Table 2 (seed 002): the mode of each order's shape (docs/gantry.md)", fontsize=10)
-    fig.tight_layout()
     p = out / "gantry_table2.png"
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
+    plot_table2(list(res.table2), str(p))
     q = out / "gantry_frf.png"
     plot_modes(res, str(q))
     return [fit_size(p), fit_size(q)]
@@ -270,8 +259,9 @@ def gantry_table2(out: Path) -> list[Path]:
 
 def gantry_coupling(out: Path) -> list[Path]:
     """``gantry_coupling.png`` (the cross-axis TCP deviations, model beside the paper, with the
-    bands of docs/gantry.md) and ``gantry_coupling_traces.png`` (:func:`gantry_studies.plot_coupling`)."""
-    from feed_axis_sim.analysis.gantry_studies import coupling_verdict, gantry_coupling as study, plot_coupling
+    bands of docs/gantry.md) and ``gantry_coupling_traces.png`` (:func:`gantry_plots.plot_coupling`)."""
+    from feed_axis_sim.analysis.gantry_coupling import coupling_verdict, gantry_coupling as study
+    from feed_axis_sim.analysis.gantry_plots import plot_coupling
     plt = _plt()
     res = study(_gantry_params())
     rows = [r for r in coupling_verdict(res) if "/" not in r["pair"]]

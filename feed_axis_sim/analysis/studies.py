@@ -60,7 +60,8 @@ def _gantry_params(cfg: RunConfig) -> GantryParams:
 
 
 def _gantry_modes(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
-    from feed_axis_sim.analysis.gantry_studies import gantry_modes, plot_modes
+    from feed_axis_sim.analysis.gantry_modes import gantry_modes
+    from feed_axis_sim.analysis.gantry_plots import plot_modes
     _need(cfg, "gantry", "gantry-modes")
     res = gantry_modes(_gantry_params(cfg))
     out: dict[str, Any] = {"rows": [{"x_mm": r.x_mm, "y_mm": r.y_mm, "z_mm": r.z_mm,
@@ -72,7 +73,8 @@ def _gantry_modes(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
 
 
 def _gantry_coupling(cfg: RunConfig, plot_dir: str | None) -> dict[str, Any]:
-    from feed_axis_sim.analysis.gantry_studies import gantry_coupling, plot_coupling
+    from feed_axis_sim.analysis.gantry_coupling import gantry_coupling
+    from feed_axis_sim.analysis.gantry_plots import plot_coupling
     _need(cfg, "gantry", "gantry-coupling")
     res = gantry_coupling(_gantry_params(cfg))
     out: dict[str, Any] = {"rows": [{"moving": r.moving, "dev_um": dict(r.dev_um)} for r in res.rows]}
@@ -145,7 +147,7 @@ def identify(name: str, cfg: RunConfig) -> dict[str, Any]:
                 "residuals": [{"target": k, "paper": r.targets[k], "model": r.achieved[k]}
                               for k in r.targets]}
     if name in ("gantry", "identify-gantry"):
-        from feed_axis_sim.analysis.gantry_studies import identify_gantry
+        from feed_axis_sim.analysis.gantry_identify import identify_gantry
         _need(cfg, "gantry", name)
         fit = identify_gantry(_gantry_params(cfg))
         return {"values": dict(fit.values), "residuals": [dict(x) for x in fit.residuals],
@@ -158,7 +160,7 @@ def format_identification(name: str, result: dict[str, Any]) -> str:
     """The plain-text view of an :func:`identify` result."""
     lines = [f"identified ({name}):"]
     if name in ("gantry", "identify-gantry"):
-        from feed_axis_sim.analysis.gantry_studies import format_identify_rows
+        from feed_axis_sim.analysis.gantry_identify import format_identify_rows
         return "\n".join(lines + [format_identify_rows(result["values"], result["residuals"],
                                                         result.get("coupling_estimate_um", {}))])
     lines += [f"  {k:36s} {v:.6g}" for k, v in result["values"].items()]

@@ -13,11 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from feed_axis_sim.analysis.gantry_studies import (COUPLING_BANDS_UM, COUPLING_WINDOWS_S, PAPER_COUPLING_UM,
-                                                   X_FAMILY, coupling_verdict, format_coupling, format_modes,
-                                                   gantry_coupling, gantry_modes, identify_gantry, mac_matrix,
-                                                   plot_coupling, plot_modes, table2_residuals, track_branches,
-                                                   coupling_corners, coupling_criterion, format_criterion)
+from feed_axis_sim.analysis.gantry_coupling import (COUPLING_BANDS_UM, COUPLING_WINDOWS_S, PAPER_COUPLING_UM,
+                                                    coupling_corners, coupling_criterion, coupling_verdict,
+                                                    format_coupling, format_criterion, gantry_coupling)
+from feed_axis_sim.analysis.gantry_identify import identify_gantry
+from feed_axis_sim.analysis.gantry_modes import format_modes, gantry_modes
+from feed_axis_sim.analysis.gantry_plots import plot_coupling, plot_modes
+from feed_axis_sim.analysis.gantry_table2 import X_FAMILY, mac_matrix, table2_residuals, track_branches
 from feed_axis_sim.analysis.gantry_modal import modes
 from feed_axis_sim.models.gantry_dynamics import Q_NAMES, GantryStructure
 from feed_axis_sim.sim.gantry_config import GantryConfig

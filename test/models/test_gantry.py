@@ -96,7 +96,7 @@ def test_coriolis_and_acceleration_terms_of_the_appendix(S, cfg):
 
 @pytest.fixture(scope="module")
 def table2(cfg):
-    from feed_axis_sim.analysis.gantry_studies import table2_residuals
+    from feed_axis_sim.analysis.gantry_table2 import table2_residuals
     return {(r["z_mm"], r["order"]): r for r in table2_residuals(cfg.plant)}
 
 
@@ -401,7 +401,8 @@ TABLE2_END_SET = {
 def test_table2_end_of_the_front_meets_table2_not_the_coupling(cfg):
     # all 13 entries of Table 2 ("Test") within 5.5 % by tracked branch, order 2 highest at mid-stroke
     # (134.54 / 151.25 / 135.08 Hz) ...
-    from feed_axis_sim.analysis.gantry_studies import coupling_estimate, table2_residuals, with_values
+    from feed_axis_sim.analysis.gantry_identify import coupling_estimate, with_values
+    from feed_axis_sim.analysis.gantry_table2 import table2_residuals
     p = with_values(cfg.plant, TABLE2_END_SET)
     t2 = {(r["z_mm"], r["order"]): r for r in table2_residuals(p)}
     assert len(t2) == 13 and all(abs(r["residual_pct"]) < 5.5 for r in t2.values()), t2
@@ -428,7 +429,8 @@ def test_knee_of_the_front_trades_table2_for_the_coupling(cfg):
     # the knee's figures on both: Table 2 by tracked branch within 13.7 % (order 2 at z = 0, -13.66 %), order 2
     # still highest at mid-stroke; its coupling estimates (quasi-static x dynamic ratio) near the paper's
     # 38 / 25 / 2.8 µm, where the full study at the corners then finds Y -> Z 23.3-25.9 µm (docs/gantry.md)
-    from feed_axis_sim.analysis.gantry_studies import coupling_estimate, table2_residuals, with_values
+    from feed_axis_sim.analysis.gantry_identify import coupling_estimate, with_values
+    from feed_axis_sim.analysis.gantry_table2 import table2_residuals
     p = with_values(cfg.plant, KNEE_SET)
     t2 = {(r["z_mm"], r["order"]): r for r in table2_residuals(p)}
     err = [abs(r["residual_pct"]) for r in t2.values()]
