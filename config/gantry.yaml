@@ -2,12 +2,11 @@
 # Source: L. Wang et al., "The effect of axis coupling on machine tool dynamics determined by
 # tool deviation", Int. J. Mach. Tools Manuf. 88 (2015) 71-81 (seed paper 002): Table 1
 # (masses, inertias, L, b2, c1, c2, h3, h4), eqs. (1)-(10). Guides: HIWIN HG series catalogue
-# (C, C0, preload classes). Values marked "identified" are the joint set identified against Table 2
-# ("Test" column, modes assigned by nearest frequency) together with the coupling magnitudes of
-# Section 5: the coupling end of the Pareto front between Table 2 by tracked branch (MAC) and the coupling
-# study; by tracked branch it misses Table 2's orders 1-3 (docs/gantry.md, "One parameter set").
-# `feed-axis-sim identify gantry config/gantry.yaml --restarts 2 --seed 1 --workers 1` reruns the search of
-# the front's knee; its values are listed there and not adopted here (integrator and damping tests, drives).
+# (C, C0, preload classes). Values marked "identified" are the knee of the Pareto front between
+# Table 2 ("Test" column, each order one mode branch tracked by MAC) and the coupling criterion of
+# Section 5 (docs/gantry.md, "One parameter set"): no searched set meets both; this one has Table 2
+# within 13.7 % and misses 5 of the criterion's 12 checks by at most a ln-distance of 0.81.
+# `OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/gantry_pareto.py front ...` shows the front.
 # Drives: catalogue motors and screws, tuned gains (drives: below).
 /**:
   ros__parameters:
@@ -28,8 +27,8 @@
       v: 0.3                    # [m/s] 18 m/min, paper Section 5
     monitor:
       # [m] contour tunnel half-width per direction on the TCP, as contour monitoring is commissioned: 1.5 x the deviation of the machine's fastest correct move
-      # (its reference cycle at 18 m/min: 100 um in X, following error and structure), rounded up
-      tolerance: 150.0e-6
+      # (its reference cycle, the X-Z move at 18 m/min: 41.1 um in Z, following error and structure; 1.5 x = 61.7 um), rounded up to 10 um
+      tolerance: 70.0e-6
     ros:
       joint_names: ['x', 'y', 'z']   # one joint per axis (quoted: ROS reads a bare y as a boolean)
       frame_id: machine
@@ -64,19 +63,19 @@
         c2: 0.283         # [m] ram guides -> headstock CG (Y), Table 1
         h3: 0.420         # [m] ram guide centre -> headstock CG at z3g = 0, Table 1
         h4: 0.630         # [m] headstock CG -> tool, Table 1
-        H1: 0.341798      # [m] beam CG above bed carriage plane, identified (prior 0.38)
-        H2: 0.494234      # [m] ram guide centre above bed carriage plane, identified (prior 0.38)
-        z3c: 0.105504     # [m] z3g where headstock CG passes its carriage centre, identified (prior 0.275)
-        zY: -0.147736     # [m] Y screw height above bed carriage plane, identified (screws below the rails; prior 0)
-        a2: 0.323793      # [m] ram rail spacing (Z), identified
-        s2: 0.28005       # [m] ram carriage spacing (X), identified
-        a3: 0.15          # [m] headstock rail spacing (X), identified (at lower bound)
-        s3: 0.895167      # [m] headstock carriage spacing (Z), identified (near upper bound)
+        H1: 0.453792      # [m] beam CG above bed carriage plane, identified (prior 0.38)
+        H2: 0.223009      # [m] ram guide centre above bed carriage plane, identified (prior 0.38)
+        z3c: 0.200367     # [m] z3g where headstock CG passes its carriage centre, identified (prior 0.275)
+        zY: -0.0991275    # [m] Y screw height above bed carriage plane, identified (screws below the rails; prior 0)
+        a2: 0.59577       # [m] ram rail spacing (Z), identified
+        s2: 0.762474      # [m] ram carriage spacing (X), identified
+        a3: 0.350881      # [m] headstock rail spacing (X), identified
+        s3: 0.817433      # [m] headstock carriage spacing (Z), identified
       guides:
         joint1:           # beam on bed: 4x HIWIN HGH45CA
           C: 77570.0      # [N] dynamic load rating, HIWIN HG catalogue
           C0: 102710.0    # [N] static load rating, HIWIN HG catalogue
-          preload_ratio: 0.047415    # [-] P/C, identified (ZA class 0.05-0.07 C, prior 0.05)
+          preload_ratio: 0.0448025  # [-] P/C, identified (light-to-medium preload, ZA class from about 0.05 C; prior 0.05)
           D_w: 0.0079375  # [m] ball diameter, estimate (5/16 in)
           z: 12           # [-] loaded balls per row, estimate
           conformity: 0.52  # [-] groove radius / ball diameter, estimate
@@ -86,7 +85,7 @@
         joint2:           # ram on beam: 4x HIWIN HGH35CA; loads: weight + inertia of ram, headstock, tool (eqs. 8-10 statics)
           C: 49520.0      # [N] HIWIN HG catalogue
           C0: 69160.0     # [N] HIWIN HG catalogue
-          preload_ratio: 0.0584459   # [-] identified (prior 0.05)
+          preload_ratio: 0.0338485  # [-] identified (light preload Z0-ZA; prior 0.05)
           D_w: 0.00635    # [m] estimate
           z: 11           # [-] estimate
           conformity: 0.52  # [-] estimate
@@ -96,7 +95,7 @@
         joint3:           # headstock on ram: 4x HIWIN HGH35CA; loads: inertia of headstock and tool (weight on the Z screw)
           C: 49520.0      # [N] HIWIN HG catalogue
           C0: 69160.0     # [N] HIWIN HG catalogue
-          preload_ratio: 0.0318976   # [-] identified (prior 0.05)
+          preload_ratio: 0.107027   # [-] identified (heavy preload ZB, about 0.1 C; prior 0.05)
           D_w: 0.00635    # [m] estimate
           z: 11           # [-] estimate
           conformity: 0.52  # [-] estimate
@@ -104,12 +103,12 @@
           E: 2.08e11      # [Pa]
           nu: 0.3         # [-]
       drive_stiffness:
-        k_y: 2.53141e8    # [N/m] per gantry side (two Y screws), identified
-        k_x: 1.06369e8    # [N/m] X screw, identified
-        k_z: 1.09535e8    # [N/m] Z screw, identified
+        k_y: 4.97163e8    # [N/m] per gantry side (two Y screws), identified
+        k_x: 2.20662e9    # [N/m] X stiffness of the ram's X joint, identified: an equivalent of parallel paths, ~9x one 40 mm screw chain (docs/gantry.md)
+        k_z: 2.35481e8    # [N/m] Z screw chain (32 x 10 over 0.45 m: ~1.7e8 N/m), identified
       damping:
-        zeta: 0.003       # [-] eq. (5) c_i = 2 zeta K_ii / (2 pi f_ref); modal damping 0.003-0.005 of the first modes: the paper's vibration "continues for some seconds" (Sec. 5.1, 5.2), docs/gantry.md
-        f_ref: 50.0       # [Hz] first mode, Table 2
+        zeta: 0.003       # [-] eq. (5) c_i = 2 zeta K_ii / (2 pi f_ref); the paper's vibration "continues for some seconds" (Sec. 5.1, 5.2), docs/gantry.md
+        f_ref: 80.0       # [Hz] between the first modes (50-125 Hz): with zeta 0.003 the three lowest modes damp at 0.0024-0.0047, inside the paper's 0.002-0.005 (Sec. 5.1, 5.2)
       gravity: false      # [-] weight in the EOM (paper's appendix: none); guide loads include it always
       x_initial: 0.0      # [m]
       y_initial: 0.0      # [m]
@@ -127,9 +126,10 @@
       # (KTR ROTEX GS 24 hubs, 1.3e-4 kg m^2, as on the servo axis). Catalogue limits at the paper's
       # motion (18 m/min, 4.5 m/s^2 peak), per motor, full model: see docs/gantry.md.
       # Gains: discrete closed-loop eigenvalues at 1 kHz (45-state GantryPlant linearised at
-      # x = 0.4, z = 0.275 m, checked at 6 more bins): all |z| <= 0.9967, the least damped closed-loop
-      # mode at zeta 0.0070 (above the structure's own 0.0027), stable with k_p and k_i doubled and for
-      # kv 625-6025 1/min (bench/gantry_drive_design.py). Integral time k_p/k_i = 5 ms.
+      # x = 0.4, z = 0.275 m, checked at 6 more bins): all |z| <= 0.9926, the least damped closed-loop
+      # mode at zeta 0.0076 (above the structure's own 0.0024), stable with k_p and k_i doubled and for
+      # kv 625-6025 1/min (bench/gantry_drive_design.py --design, rounded). Integral time k_p/k_i
+      # 2.5 / 3 / 1.6 ms (X / Y / Z).
       x:                  # ram (ram + headstock + tool 886 kg), one motor, screw 40 x 20, 1.6 m
         R: 0.9            # [ohm] B23MACH catalogue terminal resistance
         L: 2.5e-4         # [H] B23MACH catalogue upper bound "< 250 uH"
@@ -140,7 +140,7 @@
         p: 0.020          # [m] lead 20 mm: 900 rpm at 18 m/min
         c_v: 200.0        # [N s/m] viscous guide + screw friction, estimate
         i_max: 100.0      # [A] B23MACH catalogue peak current (amplifier limit)
-        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 16.0, k_i: 3200.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V] 220 V bus
+        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 8.0, k_i: 3200.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V] 220 V bus
       y:                  # beam (1454 kg + X axis 886 kg), two motors on two screws 40 x 20, 2.2 m, one per gantry side;
         #                   one equivalent drive: both armatures on the same voltage (parallel):
         #                   R/2, L/2, k_e and k_T per total ampere unchanged, J and i_max doubled
@@ -153,7 +153,7 @@
         p: 0.020          # [m] lead 20 mm: 900 rpm (critical speed of 2.2 m fixed-fixed about 1500 rpm)
         c_v: 500.0        # [N s/m] estimate
         i_max: 200.0      # [A] 2 x 100 A
-        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 20.0, k_i: 4000.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V]
+        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 12.0, k_i: 4000.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V]
       z:                  # headstock + tool 646 kg, one motor, screw 32 x 10, 0.9 m; weight counterbalanced
         R: 0.9            # [ohm] B23MACH
         L: 2.5e-4         # [H]
@@ -164,4 +164,4 @@
         p: 0.010          # [m] lead 10 mm: 1800 rpm at 18 m/min
         c_v: 200.0        # [N s/m] estimate
         i_max: 100.0      # [A]
-        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 10.0, k_i: 2000.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V]
+        controller: {kv_per_min: 2500.0, k_FF: 1.0, k_p: 4.0, k_i: 2500.0, V_max: 220.0}  # [1/min, -, V s/rad, V/rad, V]

@@ -21,6 +21,6 @@
     ros:
       realtime_priority: 50     # SCHED_FIFO for the critical path
     monitor:
-      # [m] the tunnel of this profile's reference cycle (1.53 mm in X and Z: the 8 ms cycle with d = 1), set as in ../gantry.yaml:
-      # 1.5 x the deviation of the fastest correct move, rounded up
-      tolerance: 2.5e-3
+      # [m] the tunnel of this profile's reference cycle (1.23 mm in X, 1.22 mm in Z: the 8 ms cycle with d = 1), set as in
+      # ../gantry.yaml: 1.5 x the deviation of the fastest correct move (1.85 mm), rounded up to 0.5 mm
+      tolerance: 2.0e-3

@@ -42,9 +42,9 @@ def _dev(res, mv):
     return next(r.dev_um for r in res.rows if r.moving == mv)
 
 
-#: the checks of coupling_criterion the shipped file misses over x0 = 300-500 mm, zeta = 0.003-0.02
-#: (docs/gantry.md, "Coupling", robustness table)
-SHIPPED_UNMET = {"Z -> Y [um]", "XY -> Z [um]", "Z -> X [um]", "YZ -> X [um]", "Y -> Z / Z -> Y"}
+#: the checks of coupling_criterion the shipped file (the knee of the Pareto front) misses over x0 = 300-500 mm,
+#: zeta = 0.003-0.02 (docs/gantry.md, "Coupling", robustness table)
+SHIPPED_UNMET = {"Y -> Z [um]", "XY -> Z [um]", "X -> Z [um]", "Z -> X [um]", "Y -> Z / Z -> Y"}
 
 
 def test_modes_rows_and_plot(plant_params, tmp_path):
@@ -107,19 +107,25 @@ DOMINANT = [("y", "z"), ("z", "y"), ("xy", "z")]       # Section 5.1-5.2: 38, 25
 SMALL = [("x", "z"), ("y", "x"), ("z", "x"), ("yz", "x")]   # "a few µm" (3, 2.8, 2.5, "can be ignored")
 
 
-_ZY_REASON = ("Z -> Y 40.0 µm against 25 (band 16.7-37.5): the dynamic part 35.0 µm (ram pitching about X on "
-              "joint 2 under the headstock's Z inertia, lever c2) rings at the light damping of Section 5 and the "
-              "gravity sag adds 5.1 µm along the stroke (Section 5.2); with zeta = 0.02 it is 33.4 µm")
+_XYZ_REASON = ("the knee set (docs/gantry.md, 'One parameter set'): X-Y -> Z 26.0 µm against 40 (band 26.7-60), "
+               "the Y move's nodding (Y -> Z 26.2 µm) less the X move's 0.4 µm; the Table-2 end of the front "
+               "takes the nodding away entirely")
 
 
-@pytest.mark.parametrize("moving,direction", [("y", "z"), pytest.param("z", "y", marks=pytest.mark.xfail(
-    strict=True, reason=_ZY_REASON)), ("xy", "z")])
+@pytest.mark.parametrize("moving,direction", [("y", "z"), ("z", "y"), pytest.param("xy", "z", marks=pytest.mark.xfail(
+    strict=True, reason=_XYZ_REASON))])
 def test_dominant_pairs_within_factor_1p5_of_the_paper(coupling, moving, direction):
     ref = PAPER_COUPLING_UM[moving][direction]
     assert ref / 1.5 <= _dev(coupling, moving)[direction] <= 1.5 * ref
 
 
-@pytest.mark.parametrize("moving,direction", SMALL)
+_STIFF_X = ("the knee set's X joint (k_x 2.2e9 N/m, the stiffness Table 2's order 2 demands) leaves the small X "
+            "pairs below the paper's 'few µm': X -> Z 0.41 µm, Z -> X 0.76 µm against 3.0 / 2.5 (band 0.8-9)")
+
+
+@pytest.mark.parametrize("moving,direction", [
+    pytest.param(*mv, marks=pytest.mark.xfail(strict=True, reason=_STIFF_X)) if mv in (("x", "z"), ("z", "x")) else mv
+    for mv in SMALL])
 def test_small_pairs_are_a_few_um(coupling, moving, direction):
     lo, hi = COUPLING_BANDS_UM[(moving, direction)]
     assert lo <= _dev(coupling, moving)[direction] <= hi
@@ -131,8 +137,9 @@ def test_orderings_of_large_and_small_directions(coupling):
     assert _dev(coupling, "z")["y"] >= 5.0 * _dev(coupling, "z")["x"]
 
 
-@pytest.mark.xfail(strict=True, reason="Y -> Z / Z -> Y is 32.2 / 40.0 = 0.81, not the paper's 38 / 25 = 1.52: "
-                   "Z -> Y is carried by the ram pitching on joint 2 plus the 5.1 µm gravity sag, " + _ZY_REASON[-40:])
+@pytest.mark.xfail(strict=True, reason="Y -> Z / Z -> Y is 26.2 / 26.6 = 0.99 on the knee set, not the paper's 38 / 25 "
+                   "= 1.52: Z -> Y (ram pitching on joint 2 under the headstock's Z inertia, lever c2, plus the gravity "
+                   "sag) is at the paper's value, Y -> Z (beam nodding on joint 1) at 0.69 of it")
 def test_y_to_z_over_z_to_y_above_one(coupling):
     assert _dev(coupling, "y")["z"] / _dev(coupling, "z")["y"] > 1.0
 
@@ -225,7 +232,7 @@ def test_coupling_plot(coupling, tmp_path):
 # --- robustness: a pair counts as met only over x0 = 0.3-0.5 m and zeta = 0.003-0.02 ------------
 
 #: the pairs in band at every corner (docs/gantry.md, "Coupling", robustness table)
-MET = [("y", "z"), ("x", "z"), ("y", "x")]
+MET = [("z", "y"), ("y", "x"), ("yz", "x")]
 CORNERS = [(300.0, 0.003), (300.0, 0.02), (500.0, 0.003), (500.0, 0.02)]
 
 
@@ -236,7 +243,7 @@ def _run(plant_params, moves, x0_mm, zeta):
 
 @pytest.fixture(scope="module", params=CORNERS, ids=lambda c: f"x0={c[0]:.0f}mm-zeta={c[1]}")
 def corner(request, plant_params):
-    return _run(plant_params, ("x", "y"), *request.param)
+    return _run(plant_params, ("y", "z", "yz"), *request.param)
 
 
 @pytest.mark.parametrize("moving,direction", MET)
@@ -248,9 +255,7 @@ def test_met_pairs_stay_in_band_over_start_and_damping(corner, moving, direction
 # the pairs in band at the nominal x0 = 400 mm, zeta = 0.003 but not at one corner: not counted as met
 @pytest.mark.xfail(strict=True, reason="in band at x0 = 400 mm, zeta = 0.003 only (docs/gantry.md robustness table)")
 @pytest.mark.parametrize("moving,direction,x0_mm,zeta", [
-    ("xy", "z", 500.0, 0.02),      # 26.2 µm < 26.7
-    ("z", "x", 300.0, 0.02),       # 0.52 µm < 0.8
-    ("yz", "x", 500.0, 0.003),     # 9.5 µm > 9
+    ("y", "z", 300.0, 0.02),       # 24.1 µm < 25.3
 ])
 def test_nominal_pairs_leave_the_band_at_a_corner(plant_params, moving, direction, x0_mm, zeta):
     lo, hi = COUPLING_BANDS_UM[(moving, direction)]
@@ -259,7 +264,7 @@ def test_nominal_pairs_leave_the_band_at_a_corner(plant_params, moving, directio
 
 @pytest.mark.xfail(strict=True, reason="X-Z -> Y: the paper's 52 µm is about X -> Y + Z -> Y (30 + 25) and needs "
                    "X -> Y = 30 µm, which the lever identity of the beam yaw excludes (appendix A.1, A.4, A.12); the "
-                   "model's 37.7 µm (0.72 x 52) is Z -> Y and the sag, and falls to 32.8 at zeta = 0.02")
+                   "model's 25.8 µm (0.50 x 52) is Z -> Y and the sag, 25.1 at zeta = 0.02")
 def test_x_z_to_y_within_factor_1p5_of_52um_at_every_corner(plant_params):
     assert 52.0 / 1.5 <= _dev(_run(plant_params, ("xz",), 300.0, 0.02), "xz")["y"] <= 52.0 * 1.5
 

@@ -100,15 +100,15 @@ def table2(cfg):
     return {(r["z_mm"], r["order"]): r for r in table2_residuals(cfg.plant)}
 
 
-_COUPLING_END = ("the shipped joint set is the coupling end of the Pareto front between Table 2 and the coupling "
-                 "study (docs/gantry.md, 'One parameter set'): tracked by MAC its order 1 is +20/+22/+25 %, order 2 (the "
-                 "ram on its soft X screw, k_x = 1.06e8 N/m) -66/-67/-63 %, order 3 -30/-31/-30 %; the Table-2 end of "
-                 "the front meets all 13 entries (test_table2_end_of_the_front_meets_table2_not_the_coupling)")
+_KNEE = ("the shipped joint set is the knee of the Pareto front between Table 2 and the coupling criterion "
+         "(docs/gantry.md, 'One parameter set'): tracked by MAC its order 1 is +10.8 / +6.5 % (z = 0 / 275 mm), "
+         "order 2 -13.7 / -9.6 / -7.5 %, order 3 -8.2 / -10.0 / -7.5 %, order 5 -6.8 % at 550 mm; the Table-2 end "
+         "of the front meets all 13 entries (test_table2_end_of_the_front_meets_table2_not_the_coupling)")
 
 
 def _t2(z, o):
-    met = {(0.0, 5), (275.0, 4), (275.0, 5), (550.0, 5)}
-    return (z, o) if (z, o) in met else pytest.param(z, o, marks=pytest.mark.xfail(strict=True, reason=_COUPLING_END))
+    met = {(550.0, 1), (275.0, 4), (0.0, 5), (275.0, 5)}
+    return (z, o) if (z, o) in met else pytest.param(z, o, marks=pytest.mark.xfail(strict=True, reason=_KNEE))
 
 
 @pytest.mark.parametrize("z_mm,order", [_t2(z, o) for z in (0.0, 275.0, 550.0) for o in (1, 2, 3, 4, 5)
@@ -130,17 +130,16 @@ def test_frequencies_shift_with_position_as_table2(cfg):
     assert 0.0 < np.max(np.abs(fx[:5] / f0[:5] - 1)) < 0.15
 
 
-@pytest.mark.xfail(strict=True, reason="shipped set (coupling end of the front): order 2 is the ram on its soft X "
-                   "screw, tracked 45.6 / 50.3 / 49.7 Hz, 1 % above z = 550 mm at mid-stroke, not 12 %; the Table-2 end "
-                   "of the front has the maximum (test_table2_end_of_the_front_meets_table2_not_the_coupling)")
 def test_order2_highest_at_mid_stroke(table2):
-    # Table 2: 134.54 / 151.25 / 135.08 Hz (z = 0 / 275 / 550 mm), 12 % higher at mid-stroke
+    # Table 2: 134.54 / 151.25 / 135.08 Hz (z = 0 / 275 / 550 mm), 12 % higher at mid-stroke; the knee's
+    # tracked branch 116.2 / 136.8 / 124.9 Hz (docs/gantry.md)
     f = {z: table2[(z, 2)]["model_hz"] for z in (0.0, 275.0, 550.0)}
     assert f[275.0] > 1.05 * f[0.0] and f[275.0] > 1.05 * f[550.0]
 
 
 @pytest.mark.xfail(strict=True, reason="order 5 (Table 2: 288.0 / 280.9 / 293.5 Hz, lowest at mid-stroke) comes "
-                   "out 296.1 / 286.4 / 285.9 Hz (ram yaw phi2z with the headstock), docs/gantry.md")
+                   "out 297.6 / 276.5 / 273.7 Hz on the knee set (ram X translation u2 with the beam's phi1y and the "
+                   "ram yaw phi2z), falling along the stroke, docs/gantry.md")
 def test_order5_lowest_at_mid_stroke(table2):
     f = {z: table2[(z, 5)]["model_hz"] for z in (0.0, 275.0, 550.0)}
     assert f[275.0] < f[0.0] and f[275.0] < f[550.0]
@@ -161,21 +160,29 @@ def test_integrator_against_solve_ivp_and_step_halving(cfg):
         k = int(t / 2e-3 + 1e-9)
         return np.array([20.0 * math.sin(0.3 * k), 30.0 * math.cos(0.2 * k), 15.0]) if k < 20 else np.zeros(3)
     T = 0.06
-    ref = x0.copy()
+    tcp = lambda x: plant.S.A(3, x[0:3]) @ x[3:21]
+    ref = [x0.copy()]
     for k in range(int(round(T / 2e-3))):
         u = u_fn(k * 2e-3)
-        sol = solve_ivp(lambda t, x: plant.derivatives(x, u), (0, 2e-3), ref, method="DOP853",
+        sol = solve_ivp(lambda t, x: plant.derivatives(x, u), (0, 2e-3), ref[-1], method="DOP853",
                         rtol=1e-10, atol=1e-13)
-        ref = sol.y[:, -1]
-    x1 = _run(plant, x0, u_fn, 1e-3, T)
-    x2 = _run(GantryPlant(cfg.plant, cfg.drives), x0, u_fn, 5e-4, T)
-    # TCP structural deviation and axis positions
-    tcp = lambda x: plant.S.A(3, x[0:3]) @ x[3:21]
-    scale = np.max(np.abs(tcp(ref)))
-    e1 = np.max(np.abs(tcp(x1) - tcp(ref))) / scale
-    e2 = np.max(np.abs(tcp(x2) - tcp(ref))) / scale
-    assert e1 < 0.02 and e2 < 0.02
-    assert np.max(np.abs(x1[0:3] - ref[0:3])) < 1e-3 * np.max(np.abs(ref[0:3]))
+        ref.append(sol.y[:, -1])
+    # the TCP structural deviation error over the run (every 2 ms) relative to the run's peak deviation
+    # (41.7 µm; the bench's measure, bench/gantry_plant.py): the end state alone rings at 4.9 µm with the
+    # stiff X joint, where the tabulated carriages' floor of ~0.1 µm, the same at h = 1, 0.5, 0.25 ms, is 2 %
+    scale = max(np.max(np.abs(tcp(x))) for x in ref)
+
+    def run_error(h: float) -> tuple[float, np.ndarray]:
+        pl, x, n, err = GantryPlant(cfg.plant, cfg.drives), x0.copy(), int(round(2e-3 / h)), 0.0
+        for k in range(int(round(T / h))):
+            x = pl.step(x, u_fn(k * h), h)
+            if (k + 1) % n == 0:
+                err = max(err, float(np.max(np.abs(tcp(x) - tcp(ref[(k + 1) // n])))))
+        return err / scale, x
+    e1, x1 = run_error(1e-3)
+    e2, _ = run_error(5e-4)
+    assert e1 < 0.01 and e2 < 0.01
+    assert np.max(np.abs(x1[0:3] - ref[-1][0:3])) < 1e-3 * np.max(np.abs(ref[-1][0:3]))
     # the error does not grow when the step is halved (the linear part is exact)
     assert e2 <= 1.5 * e1 + 1e-4
 
@@ -334,7 +341,11 @@ def test_guide_contact_by_the_exact_hertz_force(S):
         model = _quasi_static_sum(S, g, j, offset=True)
         tangent = _quasi_static_sum(S, g, j, offset=False)
         for c in range(3):
-            if abs(exact[c]) < 0.3:          # µm: the g̈² part of that direction is nil
+            if abs(exact[c]) < 0.5:
+                # µm: a small g̈² part (the X acceleration's 0.35 / 0.31 µm in Y / Z with the stiff X joint
+                # of the knee set) is met absolutely: the rigid-plate sharing of the loads differs from the
+                # stiffness sharing of the indeterminate equilibrium by a few hundredths of a µm
+                assert abs(model[c] - exact[c]) < 0.05, (j, c, model, exact)
                 continue
             # the model (Hertz force at the quasi-static loads of eqs. 8-10, rigid-plate sharing)
             # against the statically indeterminate equilibrium of the twelve carriages

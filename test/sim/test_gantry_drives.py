@@ -137,12 +137,14 @@ def test_papers_motion_is_followed_without_saturation(cfg, plant, xyz_run):
 
 
 def test_structural_tcp_deviation_keeps_its_kind(xyz_run):
-    # the drives follow closely; the TCP's structural part stays that of the coupling study
-    # (docs/gantry.md: prescribed X-Y-Z moves give ~(140, 35-70, 75-100) um peak to peak)
+    # the drives follow closely; the TCP's structural part stays that of the structure (docs/gantry.md,
+    # "Drives", measured 18.9 / 19.9 / 63.7 um): in X the ram's X joint under +-4.5 m/s^2 (9.5 um each way
+    # quasi-static, 19 um peak to peak), in Y the Z move's coupling (Z -> Y, dynamic part 23.3 um prescribed),
+    # in Z the Z axis' own deflection with the Y move's nodding (Y -> Z 26.2 um prescribed)
     _, res = xyz_run
     dev = np.array([d.structural_part for d in res.records["tcp_deviation"]])
     p2p = dev.max(axis=0) - dev.min(axis=0)
-    assert 100e-6 < p2p[0] < 200e-6 and 20e-6 < p2p[1] < 80e-6 and 60e-6 < p2p[2] < 140e-6, p2p
+    assert 12e-6 < p2p[0] < 30e-6 and 10e-6 < p2p[1] < 40e-6 and 40e-6 < p2p[2] < 100e-6, p2p
     fol = np.array([d.following_part for d in res.records["tcp_deviation"]])
     assert np.abs(fol).max() < FE_LIMIT * math.sqrt(3)   # following part now below the structural one
     assert np.abs(fol).max() < 0.5 * p2p.max()
