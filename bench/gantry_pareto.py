@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -122,6 +123,9 @@ def front(a: argparse.Namespace) -> None:
     pts = [json.loads(line) for f in a.files for line in open(f) if line.strip()]
     for p in pts:
         p["order2_mid_max"] = _order2_mid_max(p["table2"])
+    # a search that came back to a set already listed is the same point: listed once
+    pts = [p for i, p in enumerate(pts) if not any(
+        all(math.isclose(q["values"][k], v, rel_tol=1e-6) for k, v in p["values"].items()) for q in pts[:i])]
     fr, knee = pareto_front(pts)
     both = [p for p in pts if p["table2_pct"] <= 5.5 and p["order2_mid_max"] and p["coupling_violation"] == 0.0]
     print("| set | largest Table 2 error | order 2 highest mid-stroke | coupling error | checks not met | on front |")
