@@ -3,12 +3,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any, Callable, cast
 
 import numpy as np
 
-from feed_axis_sim.control.cascade import CascadeController
+from feed_axis_sim.control.cascade import CascadeController, CascadeParams
+from feed_axis_sim.control.trajectory import MoveLimits
 from feed_axis_sim.monitor.deviation import DeviationMonitor, MonitorParams
 from feed_axis_sim.params import ParameterError, RunConfig, build, spec
 from feed_axis_sim.models.base import Plant
@@ -19,6 +21,7 @@ from feed_axis_sim.basics.timebase import seconds
 
 if TYPE_CHECKING:     # the plant's module is imported when a gantry is built, not with the registry
     from feed_axis_sim.models.gantry_plant import GantryPlant
+    from feed_axis_sim.sim.gantry_batch import GantryBatch
 
 __all__ = ["GantryControllerStage", "GantryMachine", "GantryMonitorStage", "GantrySetpointParams",
            "GantrySetpointStage"]
@@ -43,12 +46,39 @@ class GantrySetpointStage:
     """The gantry's own setpoints: the paper's speed profile on the moving axes, the others held at the start."""
 
     AXES = ("x", "y", "z")
+    #: the samples of the motions sampled last, (parameters, rate) -> samples 0 .. n - 1
+    _kept: "OrderedDict[tuple[Any, ...], tuple[list[SetpointSample], np.ndarray]]" = OrderedDict()
+    KEPT = 8
 
     def __init__(self, p: GantrySetpointParams, rate_hz: int) -> None:
         from feed_axis_sim.control.gantry_profiles import PaperSpeedProfile
-        self.start, self.rate_hz = tuple(p.start), rate_hz
+        self.params, self.start, self.rate_hz = p, tuple(p.start), rate_hz
         self.profiles = {"xyz".index(a): PaperSpeedProfile(v=p.v, start=p.start["xyz".index(a)])
                          for a in p.moving}
+
+    def samples(self, n: int) -> list[SetpointSample]:
+        """Samples 0 .. n - 1, as :meth:`sample` gives them. The motion is a pure function of its
+        parameters and rate, so the samples are kept for the next stage of the same motion (the
+        runs of a sweep or a study share them; records are frozen)."""
+        return self._kept_samples(n)[0][:n]
+
+    def columns(self, n: int) -> np.ndarray:
+        """(n, 3, 3, 1) position, velocity, acceleration (second index) of X, Y, Z of samples
+        0 .. n - 1 (the compiled loop's input), kept with the samples; read-only."""
+        return self._kept_samples(n)[1][:n]
+
+    def _kept_samples(self, n: int) -> tuple[list[SetpointSample], np.ndarray]:
+        key = (self.params, self.rate_hz)
+        have, cols = self._kept.pop(key, ([], np.zeros((0, 3, 3, 1))))
+        if len(have) < n:
+            from feed_axis_sim.sim.gantry_batch import gantry_setpoint_columns
+            new = [self.sample(j) for j in range(len(have), n)]
+            have, cols = have + new, np.concatenate([cols, gantry_setpoint_columns(new)])
+            cols.flags.writeable = False
+        self._kept[key] = (have, cols)
+        while len(self._kept) > self.KEPT:
+            self._kept.popitem(last=False)
+        return have, cols
 
     def sample(self, j: int) -> SetpointSample:
         """Setpoint tick j: position [m], velocity [m/s], acceleration [m/s^2] of X, Y, Z at its stamp."""
@@ -123,9 +153,8 @@ class GantryMonitorStage:
 
     def update(self, sp: SetpointSample, st: StateSample, seq: int) -> DeviationSample:
         """Monitor tick ``seq``: actual TCP against the nominal TCP of the setpoint positions [m]."""
-        g_cmd = np.asarray(sp.position, dtype=float)
-        d = self.plant.tcp_deviation(st.x, g_cmd)
-        r = self.monitor.update(self.plant.tcp_nominal(g_cmd), self.plant.tcp_actual(st.x), d["following"])
+        nominal, actual, following = self.plant.tcp_parts(st.x, np.asarray(sp.position, dtype=float))
+        r = self.monitor.update(nominal, actual, following)
         return DeviationSample(st.stamp_ns, seq, **vars(r))
 
 
@@ -156,6 +185,7 @@ class GantryMachine:
         self.monitor = MonitorParams.from_mapping(s.get("monitor", {}))
         self.duration = run_duration(self, 2.5)   # the paper's motion ends at 2.0 s
         self._plant: GantryPlant | None = None
+        self._law: CascadeParams | None = None
 
     @property
     def plant_model(self) -> GantryPlant:
@@ -191,20 +221,42 @@ class GantryMachine:
         # the stage reads the model's fixed name tuples as the protocol's tuple[str, ...]
         return PlantStage(cast(Plant, self.plant_model), r.plant_substeps, r.plant_step, self.name, drive)
 
-    def compiled_batch(self, N: int, progress: Any = None) -> None:
-        """No compiled closed loop yet: the batch runs the stages tick by tick."""
-        return None
+    def compiled_batch(self, N: int, progress: Callable[[int, int], None] | None = None) -> GantryBatch | None:
+        """N control ticks through the compiled closed loop (:mod:`.gantry_loop`); None where the
+        drives close the velocity loops (the batch then runs the stages tick by tick)."""
+        from feed_axis_sim.sim.gantry_batch import run_gantry_loop
+        rates = self.cfg.rates
+        if rates.velocity_periods:
+            return None
+        gen, d_sp = self.setpoint_stage(), rates.divider(rates.setpoint_hz)
+        n = (N + d_sp - 1) // d_sp
+        if isinstance(gen, GantrySetpointStage):
+            return run_gantry_loop(self, N, gen.samples(n), progress, gen.columns(n))
+        return run_gantry_loop(self, N, [gen.sample(j) for j in range(n)], progress)
+
+    def control_law(self) -> CascadeParams:
+        """The three axes' control law at the control period (columns X, Y, Z), built once: the
+        compiled loop's (each controller stage builds its own controllers)."""
+        if self._law is None:
+            from feed_axis_sim.sim.gantry_batch import gantry_law
+            self._law = gantry_law(self, self.cfg.rates.control_period)
+        return self._law
 
     def monitor_stage(self) -> GantryMonitorStage:
         """A new monitor stage with fresh statistics."""
         return GantryMonitorStage(DeviationMonitor(self.monitor), self.plant_model)
 
+    def move_limits(self, n_axes: int) -> MoveLimits:
+        """Moves without travel limits (the paper gives none), at the cycle's feed ``setpoint.v``;
+        path acceleration 2 m/s^2 and jerk 50 m/s^3."""
+        return MoveLimits((-math.inf,) * n_axes, (math.inf,) * n_axes, self.setpoint.v, 2.0, 50.0, "jerk_limited")
+
     def warm_up_realtime(self) -> None:
-        """Fill the plant's cache of bin discretisations along this run's own move: a batch
+        """Fill the plant's table of bin discretisations along this run's own move: a batch
         run of the machine, results dropped. A bin costs milliseconds to discretise and the
-        paper's move crosses hundreds, which a 4 ms realtime period cannot absorb; warm, a
-        plant step costs about 0.2 ms. The cache holds a function of the bin alone: the run's
-        numbers do not change."""
+        paper's move crosses about a hundred, which a realtime period cannot absorb; warm, a
+        plant step costs a few microseconds (the compiled step, :mod:`~feed_axis_sim.models.gantry_step`).
+        The table holds functions of the bin alone: the run's numbers do not change."""
         from feed_axis_sim.sim.schedule import run_batch
         run_batch(self, keep=False)
 
