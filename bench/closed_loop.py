@@ -13,6 +13,9 @@ tick-by-tick implementation it replaced.
   through YAML. Both with a fresh plant (its node matrices computed again) and warm numba
   caches. Target: >= 5x.
 
+* ``realtime_plant_<machine>``: the plant's integration per control period of the machine's
+  realtime profile against that period (the share of a core the plant node takes).
+
     .venv/bin/python bench/closed_loop.py [--smoke] [--repeat N]
 """
 from __future__ import annotations
@@ -136,6 +139,31 @@ def bench_simulate(smoke: bool, repeat: int) -> None:
          f"{t_old_warm / t_new_warm:.1f}x faster]")
 
 
+#: machine -> simulated seconds of its realtime profile's run (the gantry's through its move's bins)
+REALTIME_S = {"servo_axis": 3.0, "stepper_stage": 0.5, "gantry": 2.5}
+
+
+def bench_realtime_plant(name: str, smoke: bool, repeat: int) -> None:
+    """``realtime_plant_<machine>``: what the plant node integrates per control period of the
+    machine's realtime profile (``PlantStage.advance``, the commands of a batch run replayed,
+    warm: a second pass) against that period, i.e. the share of one core the plant takes."""
+    cfg = load_run_config(ROOT / "config" / MACHINES[name][0], [ROOT / "config" / "realtime" / MACHINES[name][0]])
+    cfg = cfg.with_overrides(duration=REALTIME_S[name] * (0.2 if smoke else 1.0))
+    machine = build_machine(cfg)
+    cmds = run_batch(machine).records["command"]
+    stage = machine.plant_stage()
+
+    def periods() -> None:
+        x = stage.initial_state()
+        for c in cmds:
+            x = stage.advance(x, c)
+    periods()
+    t = _best(periods, repeat) / len(cmds)
+    line(f"realtime_plant_{name}", t * 1e6, "us/period", cfg.rates.control_period * 1e6,
+         note=f"  [{cfg.rates.control_hz} Hz, {cfg.rates.plant_substeps} plant steps a period, "
+              f"config/realtime/{MACHINES[name][0]}; baseline: the control period]")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--smoke", action="store_true")
@@ -145,6 +173,8 @@ def main() -> None:
     for name in MACHINES:
         bench_closed_loop(name, a.smoke, repeat)
     bench_simulate(a.smoke, repeat)
+    for name in MACHINES:
+        bench_realtime_plant(name, a.smoke, repeat)
 
 
 if __name__ == "__main__":
