@@ -234,8 +234,6 @@ def test_coupling_plot(coupling, tmp_path):
 #: the pairs in band at every corner (docs/gantry.md, "Coupling", robustness table)
 MET = [("z", "y"), ("y", "x"), ("yz", "x")]
 CORNERS = [(300.0, 0.003), (300.0, 0.02), (500.0, 0.003), (500.0, 0.02)]
-#: the corners' coupling studies take minutes: in the slow set (make test-slow, CI), beside the whole criterion
-corner_study = pytest.mark.slow
 
 
 def _run(plant_params, moves, x0_mm, zeta):
@@ -248,7 +246,6 @@ def corner(request, plant_params):
     return _run(plant_params, ("y", "z", "yz"), *request.param)
 
 
-@corner_study
 @pytest.mark.parametrize("moving,direction", MET)
 def test_met_pairs_stay_in_band_over_start_and_damping(corner, moving, direction):
     lo, hi = COUPLING_BANDS_UM[(moving, direction)]
@@ -256,7 +253,6 @@ def test_met_pairs_stay_in_band_over_start_and_damping(corner, moving, direction
 
 
 # the pairs in band at the nominal x0 = 400 mm, zeta = 0.003 but not at one corner: not counted as met
-@corner_study
 @pytest.mark.xfail(strict=True, reason="in band at x0 = 400 mm, zeta = 0.003 only (docs/gantry.md robustness table)")
 @pytest.mark.parametrize("moving,direction,x0_mm,zeta", [
     ("y", "z", 300.0, 0.02),       # 24.1 µm < 25.3
@@ -266,7 +262,6 @@ def test_nominal_pairs_leave_the_band_at_a_corner(plant_params, moving, directio
     assert lo <= _dev(_run(plant_params, (moving,), x0_mm, zeta), moving)[direction] <= hi
 
 
-@corner_study
 @pytest.mark.xfail(strict=True, reason="X-Z -> Y: the paper's 52 µm is about X -> Y + Z -> Y (30 + 25) and needs "
                    "X -> Y = 30 µm, which the lever identity of the beam yaw excludes (appendix A.1, A.4, A.12); the "
                    "model's 25.8 µm (0.50 x 52) is Z -> Y and the sag, 25.1 at zeta = 0.02")
