@@ -11,6 +11,7 @@ import pytest
 pytestmark = pytest.mark.ros
 
 
+@pytest.mark.slow      # two graphs of five processes side by side: make test-slow, CI
 def test_two_namespaced_machines_run_side_by_side(servo_config_path, tmp_path):
     cfg = servo_config_path.parent
     runs = {

@@ -69,7 +69,12 @@ def _kill_during_a_realtime_run(config, tmp_path, node):
     return proc, err, t_kill, clock_at_kill, events, commands
 
 
-@pytest.mark.parametrize("node", list(DETECTORS))
+#: one kill per consumer's detection in make test, the others in the slow set (make test-slow, CI)
+KILLED = [n if n in ("axis_controller", "plant_integrator") else pytest.param(n, marks=pytest.mark.slow)
+          for n in DETECTORS]
+
+
+@pytest.mark.parametrize("node", KILLED)
 def test_a_killed_node_is_detected_by_its_consumers_and_the_run_stops_naming_it(servo_config_path, tmp_path, node):
     proc, err, t_kill, clock_at_kill, events, commands = _kill_during_a_realtime_run(servo_config_path, tmp_path, node)
     # the launcher: exit 1, the node named with its signal

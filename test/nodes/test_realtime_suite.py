@@ -23,6 +23,7 @@ def _fifo_allowed() -> bool:
     return True
 
 
+@pytest.mark.slow      # a process per node at SCHED_FIFO: make test-slow, CI (make test runs the composed default)
 def test_realtime_run_reports_its_loop_periods(tmp_path, servo_config_path):
     cfg = tmp_path / "servo_axis.yaml"
     cfg.write_text(servo_config_path.read_text().replace("realtime_priority: 0 ", "realtime_priority: 50"))

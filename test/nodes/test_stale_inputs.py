@@ -23,7 +23,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.mark.parametrize("stalled, detector, text", [
     ("axis_controller", "plant_integrator", "no command for"),
-    ("plant_integrator", "axis_controller", "state stale for"),
+    pytest.param("plant_integrator", "axis_controller", "state stale for", marks=pytest.mark.slow),   # make test-slow
 ], ids=["controller-stalls", "plant-stalls"])
 def test_a_stalled_producer_is_detected_and_its_consumer_goes_safe(servo_config_path, stalled, detector, text):
     from feed_axis_sim.msg import RunStatus

@@ -47,7 +47,10 @@ def _finish(procs: dict[str, subprocess.Popen], timeout: float) -> dict[str, tup
     return out
 
 
-@pytest.mark.parametrize("machine, duration", [("servo_axis", "0.0"), ("stepper_stage", "0.0"), ("gantry", "0.5")])
+# a graph per machine: the servo axis's in make test, the others' in the slow set (make test-slow, CI)
+@pytest.mark.parametrize("machine, duration", [("servo_axis", "0.0"),
+                                               pytest.param("stepper_stage", "0.0", marks=pytest.mark.slow),
+                                               pytest.param("gantry", "0.5", marks=pytest.mark.slow)])
 def test_nodes_started_one_by_one_run_a_lockstep_run_equal_to_batch(machine, duration, tmp_path):
     cfg = CONFIG / f"{machine}.yaml"
     # a loaded machine starts five Python processes slowly: longer than the default 60 s
@@ -67,7 +70,8 @@ def test_nodes_started_one_by_one_run_a_lockstep_run_equal_to_batch(machine, dur
     assert same.returncode == 0, same.stdout
 
 
-@pytest.mark.parametrize("machine", ["servo_axis", "stepper_stage", "gantry"])
+@pytest.mark.parametrize("machine", [pytest.param("servo_axis", marks=pytest.mark.slow),
+                                     pytest.param("stepper_stage", marks=pytest.mark.slow), "gantry"])
 def test_nodes_started_one_by_one_run_realtime_on_the_machines_profile_and_record_every_sample(machine, tmp_path):
     """`ros2 run` of each node with the parameter file and its realtime profile as a second
     --params-file: they start in step, end by themselves, and the bag holds every sample the

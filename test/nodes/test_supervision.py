@@ -28,8 +28,10 @@ def _wait_running(proc):
     time.sleep(1.0)
 
 
-@pytest.mark.parametrize("node, how", [("axis_controller", signal.SIGKILL), ("tcp_deviation_monitor", signal.SIGKILL),
-                                       ("axis_controller", signal.SIGSTOP)], ids=["kill-controller", "kill-monitor", "hang-controller"])
+@pytest.mark.parametrize("node, how", [
+    ("axis_controller", signal.SIGKILL),
+    pytest.param("tcp_deviation_monitor", signal.SIGKILL, marks=pytest.mark.slow),     # make test-slow
+    ("axis_controller", signal.SIGSTOP)], ids=["kill-controller", "kill-monitor", "hang-controller"])
 @pytest.mark.usefixtures("own_domain")      # it SIGKILLs DDS processes
 def test_a_dead_or_hung_node_stops_the_run_naming_it(servo_config_path, tmp_path, node, how):
     proc = _launch(servo_config_path, tmp_path, "run")
