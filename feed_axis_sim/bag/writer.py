@@ -166,8 +166,9 @@ class BagWriter:
         [bytes] split once the current file holds this much (the open chunk counted
         uncompressed); 0: no split by size.
     max_bag_duration : float
-        [s] split once a message's log time is this far past the current file's first; 0:
-        no split by time.
+        [s] split once the newest log time is this far past the newest one when the current
+        file began (topics arrive out of step with each other: a lagging topic's message does
+        not split the bag); 0: no split by time.
     """
 
     def __init__(self, path: str | Path, topics: Mapping[str, str], info: Mapping[str, str],
@@ -215,7 +216,8 @@ class BagWriter:
         self._last_flush = _clock()
 
     # -- files ---------------------------------------------------------------------------
-    def _open_file(self) -> None:
+    def _open_file(self, start: int | None = None) -> None:
+        """The next file; ``start``: the newest log time as it begins (None: the bag's first)."""
         n = len(self.files)
         self.mcap_path = self.path / (f"{self.path.name}_{n}.mcap" if self.split else f"{self.path.name}.mcap")
         try:
@@ -230,6 +232,7 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._file_count = 0
         self._file_t_min, self._file_t_max = 2**63 - 1, 0
+        self._file_start = start
         self._pending = 0
         for name in self._types:
             self._register(name)
@@ -257,7 +260,8 @@ class BagWriter:
             return False
         if self.max_bag_size and self._file_size() >= self.max_bag_size:
             return True
-        return bool(self.max_bag_duration_ns and t - self._file_t_min >= self.max_bag_duration_ns)
+        start = self._file_t_min if self._file_start is None else self._file_start
+        return bool(self.max_bag_duration_ns and max(t, self._t_max) - start >= self.max_bag_duration_ns)
 
     # -- topics --------------------------------------------------------------------------
     def add_topic(self, name: str, msgtype: str, qos: Sequence[Qos] = (), type_hash: str | None = None) -> None:
@@ -322,7 +326,7 @@ class BagWriter:
         try:
             if self.split and self._split_due(t):
                 self._finish_file()
-                self._open_file()
+                self._open_file(max(t, self._t_max))
                 self._last_flush = _clock()
             assert self._writer is not None
             payload = bytes(data)

@@ -75,6 +75,18 @@ def test_a_bag_split_by_duration_starts_a_file_at_the_first_message_past_the_lim
     assert [f["message_count"] for f in meta["files"]] == [250] * 4
 
 
+def test_a_topic_lagging_behind_the_others_does_not_split_the_bag(tmp_path):
+    # as the recorder hears a lockstep run: a niced listener's stream 150 ms of run time
+    # behind the plant's; the split follows the newest log time, one file per 0.2 s of it
+    with BagWriter(tmp_path / "l", {"/state": STATE, "/late": STATE}, {}, max_bag_duration=0.2) as w:
+        for k in range(1000):
+            w.write_record("/state", _state(k))
+            if k >= 150:
+                w.write_record("/late", _state(k - 150))
+    meta = _meta(tmp_path / "l")
+    assert len(meta["files"]) == 5, [f["starting_time"] for f in meta["files"]]
+    assert sum(f["message_count"] for f in meta["files"]) == 1000 + 850
+
 def test_the_projects_readers_read_a_split_run_as_the_whole_one(tmp_path):
     cfg = load_run_config(ROOT / "config" / "servo_axis.yaml").with_overrides(duration=0.3)
     simulate(cfg, record=tmp_path / "whole")
