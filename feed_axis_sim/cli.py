@@ -148,7 +148,8 @@ def _recorded_of_published(reports: dict[str, dict[str, Any]], namespace: str) -
     """Stream -> [samples in the bag, samples its node published] (a gap in seq that the
     producer skipped is in neither; one lost between producer and recorder shows here)."""
     recorded = reports.get("recorder", {}).get("messages", {})
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    from feed_axis_sim.bag.selection import absolute_namespace
+    ns = absolute_namespace(namespace)
     out = {}
     for r in reports.values():
         for topic, n in r.get("published", {}).items():

@@ -23,10 +23,12 @@ from typing import Any, Callable, Sequence
 import yaml
 
 from feed_axis_sim import exit_codes
+from feed_axis_sim.bag.selection import TopicSelection, absolute_namespace, resolve
 from feed_axis_sim.bag.writer import check_record_dir
 from feed_axis_sim.graph import CONTAINER, NODES, OFF_CRITICAL_PATH, RECORDER, nodes_of_run
 from feed_axis_sim.params import ParameterError, RunConfig
-from feed_axis_sim.sim.machines import build_machine
+from feed_axis_sim.sim.machine import Machine
+from feed_axis_sim.sim.machines import build_machine, topic_types
 from feed_axis_sim.sim.runtime.watchdog import LOCKSTEP_STALL_S
 
 __all__ = ["LaunchError", "LaunchResult", "launch", "select_nodes", "NODES", "ros_environment", "STALL_S", "FIRST_TICK_STALL_S", "DEATH_GRACE_S",
@@ -89,6 +91,9 @@ def ros_environment(domain_id: int | None = None) -> dict[str, str]:
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    # a node that dies of a fatal signal (SIGSEGV in a native library) leaves its Python
+    # traceback in its log, which the launcher's message quotes
+    env.setdefault("PYTHONFAULTHANDLER", "1")
     # each node is one thread of small matrix products: BLAS threads only contend on 2 cores
     env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env
@@ -100,6 +105,20 @@ def _tail(path: Path, n: int = 12) -> str:
     except OSError:
         return ""
     return "\n".join("    " + ln for ln in lines[-n:])
+
+
+def niced_nodes(cfg: RunConfig, machine: Machine, namespace: str) -> set[str]:
+    """The nodes started at a lower priority: in lockstep the listeners off the critical path
+    (the plant waits for their readers, so they cost the run nothing but its pace); the
+    recorder only while it records the suite's streams alone: another topic publishes on its
+    own clock, and a starved reader loses what a keep-last writer drops before delivery."""
+    if cfg.clock_mode != "lockstep":
+        return set()
+    ns = absolute_namespace(namespace)
+    own = [resolve(t, ns) for t in topic_types(machine)]
+    if TopicSelection.from_params(cfg.recording, ns).only(own):
+        return set(OFF_CRITICAL_PATH)
+    return set(OFF_CRITICAL_PATH) - {RECORDER}
 
 
 def _child_setup(nice: int) -> None:
@@ -196,10 +215,11 @@ def launch(cfg: RunConfig, param_files: Sequence[str | Path], record_dir: str | 
     env = ros_environment()
     procs: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
+    niced = niced_nodes(cfg, machine, namespace)
     for n in ([CONTAINER] if container else nodes):
         logs[n] = workdir / f"{n}.log"
         with open(logs[n], "w") as log:
-            nice = 10 if cfg.clock_mode == "lockstep" and n in OFF_CRITICAL_PATH else 0
+            nice = 10 if n in niced else 0
             procs[n] = subprocess.Popen([sys.executable, "-m", f"feed_axis_sim.nodes.{n}", *base],
                                         stdout=log, stderr=subprocess.STDOUT, env=env,
                                         preexec_fn=functools.partial(_child_setup, nice))

@@ -67,3 +67,13 @@ def test_the_bag_player_exits_with_the_bag_or_the_parameter_code(args, code):
     out = subprocess.run([str(exe), "--ros-args", *args], capture_output=True, text=True, timeout=120,
                          env=ros_environment())
     assert out.returncode == code, out.stderr
+
+
+def test_a_node_process_killed_by_a_fatal_signal_leaves_its_python_traceback_in_its_log():
+    """The launcher's node environment turns on faulthandler: a SIGSEGV in a native library
+    (here a read of address 0) writes where in Python it happened, not an empty log."""
+    from feed_axis_sim.launcher import ros_environment
+    out = subprocess.run([sys.executable, "-c", "import ctypes\n\ndef read_null():\n    ctypes.string_at(0)\n\nread_null()"],
+                         capture_output=True, text=True, timeout=60, env=ros_environment())
+    assert out.returncode == -11
+    assert "Segmentation fault" in out.stderr and "read_null" in out.stderr, out.stderr

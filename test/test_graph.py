@@ -66,3 +66,19 @@ def test_a_launch_on_one_host_selects_its_nodes_of_the_run_in_start_order():
         select_nodes(["plant"], record=False)
     with pytest.raises(ParameterError, match="no node given"):
         select_nodes([], record=False)
+
+
+def test_in_lockstep_the_listeners_run_niced_and_the_recorder_only_while_it_records_the_suite_alone(servo_cfg):
+    from feed_axis_sim.graph import OFF_CRITICAL_PATH
+    from feed_axis_sim.launcher import niced_nodes
+    from feed_axis_sim.params import parse_run_config, set_by_name
+    from feed_axis_sim.sim.machines import build_machine
+    machine = build_machine(servo_cfg)
+    assert niced_nodes(servo_cfg, machine, "") == set(OFF_CRITICAL_PATH) and RECORDER in OFF_CRITICAL_PATH
+    assert niced_nodes(servo_cfg, machine, "cell1") == set(OFF_CRITICAL_PATH)
+    # a cell's topic publishes on its own clock: a starved recorder would lose what its
+    # keep-last writer drops before delivery
+    for name, value in (("recording.topics", ["state", "/pose"]), ("recording.regex", "^/joint_states$")):
+        cfg = parse_run_config(set_by_name(servo_cfg.sections, name, value), servo_cfg.source)
+        assert niced_nodes(cfg, machine, "") == set(OFF_CRITICAL_PATH) - {RECORDER}, name
+    assert niced_nodes(servo_cfg.with_overrides(clock_mode="realtime"), machine, "") == set()

@@ -7,9 +7,15 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterable
 
-__all__ = ["TopicSelection", "resolve", "records_at_start"]
+__all__ = ["TopicSelection", "absolute_namespace", "resolve", "records_at_start"]
+
+
+def absolute_namespace(namespace: str) -> str:
+    """``namespace`` as a node reports it without its trailing ``/``: ``/cell1`` for ``cell1``
+    or ``/cell1/``, ``""`` for the root."""
+    return "/" + namespace.strip("/") if namespace.strip("/") else ""
 
 
 def resolve(name: str, namespace: str) -> str:
@@ -59,6 +65,12 @@ class TopicSelection:
     def open_ended(self) -> bool:
         """Topics beyond the named ones may appear (the graph is watched for the whole run)."""
         return bool(self.regex)
+
+    def only(self, topics: Iterable[str]) -> bool:
+        """Nothing but ``topics`` (absolute) can be recorded: no regular expression, every
+        name among them."""
+        own = set(topics)
+        return not self.open_ended and all(n in own for n in self.names)
 
 
 def records_at_start(recording: Any, topic: str, namespace: str) -> bool:
