@@ -3,7 +3,7 @@ same tasks in this process, per core, against the one-variant path; the kv sweep
 (20 gains, full reference cycle) in wall time; the scheduling overhead per task and the
 projected time of 10^5 variants on N workers.
 
-    .venv/bin/python bench/sweep_throughput.py [--variants N] [--duration S] [--workers W] [--smoke]
+    .venv/bin/python bench/sweep_throughput.py [--variants N] [--rounds K] [--duration S] [--workers W] [--smoke]
 
 Every line: ``name: value unit (baseline: value, ratio: r)``, the baseline measured in the
 same run. The variants are servo-axis batch runs (``sweep --run``) of the reference cycle cut
@@ -11,8 +11,11 @@ to ``--duration`` simulated seconds, kv varied. The cluster and the serial loop 
 tasks (the plan's chunks for the cluster's workers) through the sweep's task function
 (:func:`feed_axis_sim.sweep.tasks.run_chunk`: a chunk's variants as R rows of one compiled
 loop) after a warm-up each (imports, numba's cached kernels, the node matrices of the plant
-over the reference cycle), so the ratio is the engine's, not the start-up's; the serial loop runs before and after the cluster and its
-mean is the baseline. ``one_variant_path`` is the task's one-variant run (``simulate`` and
+over the reference cycle), so the ratio is the engine's, not the start-up's. The load of a shared
+machine drifts within seconds: ``--rounds`` rounds each time the serial loop just before and
+after the cluster (its mean that round's baseline), and the median round is reported, every
+round printed. The cluster's chunks shrink to the end (:func:`feed_axis_sim.sweep.plan.chunk_sizes`).
+``one_variant_path`` is the task's one-variant run (``simulate`` and
 its metrics per variant, what a chunk ran before its rows were stepped together), serially.
 
 The machine is shared: the load average (``os.getloadavg``) is printed before and after, and
@@ -22,7 +25,7 @@ a share of a core, and the wall-time ratio then measures the share, not the engi
 
 Projection (printed with its inputs): T(N, W) = T_start + ceil(N / c) t_task + N t_v / W, with
 t_v the serial time of one variant, t_task the scheduler's cost per task (measured with empty
-tasks; the scheduler is one process, so it does not shrink with W), c = 32 variants per task
+tasks; the scheduler is one process, so it does not shrink with W), c = MAX_CHUNK (64) variants per task
 (the chunking at large N), T_start the cluster's start-up.
 """
 from __future__ import annotations
@@ -122,6 +125,25 @@ def _one_by_one(jobs: list[Any]) -> None:
             assert r["status"] == "ok", r["error"]
 
 
+def _share(jobs: list[Any], barrier: Any) -> float:
+    """One process's share of the tasks, started with the others' after every warm-up; its
+    wall time [s]."""
+    _warm()
+    barrier.wait()
+    return _timed(lambda: _serial(jobs))
+
+
+def _plain_processes(jobs: list[Any], workers: int) -> float:
+    """The machine's own ceiling: ``workers`` plain processes, each a fixed share of the tasks
+    (every ``workers``-th), no scheduler; the wall time of the slowest after its warm-up [s]."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        barrier = manager.Barrier(workers)
+        return max(pool.map(_share, [jobs[k::workers] for k in range(workers)], [barrier] * workers))
+
+
 def _cluster(eng: Any, jobs: list[Any]) -> None:
     from feed_axis_sim.sweep.tasks import run_chunk
     rows: list[Any] = []
@@ -132,7 +154,8 @@ def _cluster(eng: Any, jobs: list[Any]) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--variants", type=int, default=96)
+    ap.add_argument("--variants", type=int, default=960, help="variants per sweep (960: about 4 s serially)")
+    ap.add_argument("--rounds", type=int, default=3, help="(serial, cluster, serial) rounds; the median is reported")
     ap.add_argument("--duration", type=float, default=0.5, help="simulated seconds per variant")
     ap.add_argument("--workers", type=int, help="local cluster size (default: one per core)")
     ap.add_argument("--smoke", action="store_true", help="a brief run that checks the script works")
@@ -146,7 +169,7 @@ def main() -> None:
     print(f"# {load()} (start)", flush=True)
     base = load_run_config(ROOT / "config" / "servo_axis.yaml")
     cfg = base.with_overrides(duration=a.duration)
-    kvs = ",".join(str(1000 + 50 * i) for i in range(a.variants))
+    kvs = ",".join(f"{1000 + 9000 * i / a.variants:.6g}" for i in range(a.variants))   # 1000 .. 10000 1/min
     plan = SweepPlan.make(cfg, None, [f"controller.kv_per_min={kvs}"], [], None, None)
     variants = plan.variants()
     workers = a.workers or default_workers()
@@ -160,31 +183,44 @@ def main() -> None:
     kv_run = SweepPlan.make(full, None, kv_grid, [], None, None)
 
     _warm()
-    serial_before, cpu_before = _timed_cpu(lambda: _serial(jobs))
     one_by_one, one_cpu = _timed_cpu(lambda: _one_by_one(jobs))
+    # rounds of (serial, cluster, serial): the load of a shared machine drifts within seconds,
+    # so each round's ratio has its own baseline around it; the median round is reported
+    rounds: list[tuple[float, float, float, float, float, float, float]] = []
     t0 = time.perf_counter()
     with Engine(None, workers) as eng:
         t_start = time.perf_counter() - t0
         eng.client.run(_warm)
-        w0 = _worker_cpu(eng)
-        dask_s, main_cpu = _timed_cpu(lambda: _cluster(eng, jobs))
-        worker_cpu = _worker_cpu(eng) - w0
-        cluster_cpu = worker_cpu + main_cpu      # the workers' and the scheduler's (this process)
+        for _ in range(1 if a.smoke else a.rounds):
+            before, cpu_before = _timed_cpu(lambda: _serial(jobs))
+            w0 = _worker_cpu(eng)
+            dask_s, main_cpu = _timed_cpu(lambda: _cluster(eng, jobs))
+            worker_cpu = _worker_cpu(eng) - w0
+            plain = _plain_processes(jobs, workers)
+            after, cpu_after = _timed_cpu(lambda: _serial(jobs))
+            rounds.append((0.5 * (before + after), dask_s, 0.5 * (cpu_before + cpu_after), worker_cpu, main_cpu,
+                           0.5 * (before + after) / dask_s, plain))
         kv_study_s = _timed(lambda: _cluster(eng, kv_study.jobs(kv_study.variants(), workers)))
         kv_run_s = _timed(lambda: _cluster(eng, kv_run.jobs(kv_run.variants(), workers)))
         m = 40 if a.smoke else 400
         t_task = _timed(lambda: eng.map(_noop, list(range(m)), lambda job, r: None, lambda job, err: None)) / m
-    serial_after, cpu_after = _timed_cpu(lambda: _serial(jobs))
-    serial = 0.5 * (serial_before + serial_after)     # before and after: the load drifts
-    serial_cpu = 0.5 * (cpu_before + cpu_after)
+    print("# rounds (serial s, cluster s, ratio, plain processes s, ratio): " + "; ".join(
+        f"{r[0]:.3f}, {r[1]:.3f}, {r[5]:.3f}, {r[6]:.3f}, {r[0] / r[6]:.3f}" for r in rounds), flush=True)
+    serial, dask_s, serial_cpu, worker_cpu, main_cpu, _, _ = sorted(rounds, key=lambda r: r[5])[len(rounds) // 2]
+    plain_ratio = sorted(r[0] / r[6] for r in rounds)[len(rounds) // 2]
+    cluster_cpu = worker_cpu + main_cpu      # the workers' and the scheduler's (this process)
     kv_one_s = _timed(lambda: _one_by_one(kv_run.jobs(kv_run.variants(), 1)))
     n, t_v = len(variants), serial / len(variants)
     print(f"# {n} servo-axis batch runs of {a.duration:g} s simulated in {len(jobs)} tasks of up to "
           f"{max(len(j.variants) for j in jobs)}, {workers} workers x 1 thread; serial {t_v * 1e3:.2f} ms "
           f"per variant; {load()} (end)", flush=True)
     line("sweep_variants_per_s_local_cluster", n / dask_s, "variants/s", n / serial,
-         note=f"  [the same tasks serially in one process; {workers} workers; target ratio >= {CLUSTER_TARGET:g} "
-         "on two idle cores]")
+         note=f"  [the median of {len(rounds)} rounds; baseline: the same tasks serially in one process just "
+         f"before and after; {workers} workers; target ratio >= {CLUSTER_TARGET:g} on two idle cores]")
+    line("sweep_variants_per_s_plain_processes", plain_ratio * n / serial, "variants/s", n / serial,
+         note=f"  [the machine's ceiling: {workers} plain processes, each every {workers}th task, no scheduler "
+         "(the slowest one's time), in each round; the median round's ratio; baseline: the median cluster round's "
+         "serial loop]")
     line("sweep_variants_per_s_per_core", n / dask_s / workers, "variants/s", PER_CORE_TARGET,
          note=f"  [{a.duration:g} s servo runs (1 kHz), the cluster's rate over its {workers} workers; "
          f"baseline: the {PER_CORE_TARGET:g} variants/s per core target]")

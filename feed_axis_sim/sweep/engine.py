@@ -12,7 +12,8 @@
   ``dask worker`` processes started with this package installed); the engine waits up to
   ``connect_timeout`` for a first worker.
 
-Tasks are submitted with their rows returned as each finishes (``as_completed``). A task
+Tasks are submitted in order (each a higher priority than the next) with their rows returned
+as each finishes (``as_completed``). A task
 whose worker dies is rescheduled by the scheduler on another worker (up to its
 ``distributed.scheduler.allowed-failures``, 3 by default; then the task is reported lost,
 ``on_lost``); a task that raised is retried once. Ctrl-C cancels what is left and re-raises.
@@ -135,7 +136,9 @@ class Engine:
         token = uuid.uuid4().hex[:12]
         futures = {}
         for j, job in enumerate(jobs):
-            f = self.client.submit(fn, job, key=f"feed-axis-sim-sweep-{token}-{j}", retries=1, pure=False)
+            # in the order given (a plan's chunks shrink to the end): Dask runs the higher priority first
+            f = self.client.submit(fn, job, key=f"feed-axis-sim-sweep-{token}-{j}", retries=1, pure=False,
+                                   priority=len(jobs) - j)
             futures[f.key] = (f, job)
         try:
             for f in as_completed([f for f, _ in futures.values()]):  # type: ignore[no-untyped-call]

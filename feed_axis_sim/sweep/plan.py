@@ -17,6 +17,7 @@ What a variant runs (:attr:`SweepPlan.kind`):
 from __future__ import annotations
 
 import difflib
+import itertools
 import json
 import math
 import secrets
@@ -27,16 +28,13 @@ from feed_axis_sim.params import ParameterError, RunConfig, flatten
 from feed_axis_sim.sweep.space import GridAxis, RandomAxis, Space, parse_grid, parse_random
 from feed_axis_sim.sweep.tasks import KV_PARAMETER, Job, run_metric_names
 
-__all__ = ["SweepPlan", "MAX_CHUNK", "KV_ROWS", "chunk_size", "study_machine", "refusal"]
+__all__ = ["SweepPlan", "MAX_CHUNK", "KV_ROWS", "chunk_sizes", "study_machine", "refusal"]
 
 #: at most this many variants per task (a killed worker loses at most one chunk of work; a
 #: chunk of servo batch runs that share a plant steps as that many rows of one loop)
 MAX_CHUNK = 64
 #: at most this many kv rows per vectorised task
 KV_ROWS = 64
-#: tasks per worker the chunking aims at: load balance against the last straggler, against the
-#: scheduler's cost per task (1 ms on an idle core, tens of ms on a loaded machine: bench/sweep_throughput.py)
-TASKS_PER_WORKER = 2
 
 
 def study_machine(study: str) -> str | None:
@@ -50,9 +48,16 @@ def study_machine(study: str) -> str | None:
     return None
 
 
-def chunk_size(n_variants: int, workers: int) -> int:
-    """Variants per task: about :data:`TASKS_PER_WORKER` tasks per worker, 1 .. :data:`MAX_CHUNK`."""
-    return max(1, min(MAX_CHUNK, math.ceil(n_variants / (TASKS_PER_WORKER * max(workers, 1)))))
+def chunk_sizes(n_variants: int, workers: int) -> list[int]:
+    """Variants per task, in the order the tasks go out (guided self-scheduling): each takes
+    1/(2 x workers) of what is left, at most :data:`MAX_CHUNK`; the tasks shrink towards the
+    end, so the workers finish within a small task of each other instead of one idling for
+    a whole chunk's time (tasks run back to back on each worker: bench/sweep_throughput.py)."""
+    sizes, left = [], n_variants
+    while left > 0:
+        sizes.append(max(1, min(MAX_CHUNK, math.ceil(left / (2 * max(workers, 1))))))
+        left -= sizes[-1]
+    return sizes
 
 
 @dataclass(frozen=True)
@@ -71,7 +76,7 @@ class SweepPlan:
     metrics : tuple of str or None
         The metric columns kept (None: all).
     chunk : int or None
-        Variants per task (None: :func:`chunk_size`).
+        Variants per task (None: :func:`chunk_sizes`).
     """
 
     cfg: RunConfig
@@ -144,14 +149,16 @@ class SweepPlan:
              validate_only: bool = False) -> list[Job]:
         """``variants`` in tasks: contiguous chunks, or for ``kv`` the groups of equal non-kv
         values, each in pieces of at most :data:`KV_ROWS` rows."""
-        c = self.chunk or chunk_size(len(variants), workers)
         if self.kind == "kv" and not validate_only:
             groups: dict[str, list[tuple[int, dict[str, Any]]]] = {}
             for v in variants:
                 groups.setdefault(self.group_key(v[1]), []).append(v)
             pieces = [g[j:j + KV_ROWS] for g in groups.values() for j in range(0, len(g), KV_ROWS)]
         else:
-            pieces = [list(variants[j:j + c]) for j in range(0, len(variants), c)]
+            n = len(variants)
+            sizes = [self.chunk] * math.ceil(n / self.chunk) if self.chunk else chunk_sizes(n, workers)
+            ends = list(itertools.accumulate(sizes))
+            pieces = [list(variants[e - k:e]) for k, e in zip(sizes, ends)]
         return [Job(self.kind, self.study, self.cfg.sections, self.cfg.source, tuple(p), self.metrics, validate_only)
                 for p in pieces]
 

@@ -1,10 +1,12 @@
 """The variants of a sweep and their validation before anything runs (no Dask here)."""
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from feed_axis_sim.params import ParameterError, load_run_config
-from feed_axis_sim.sweep.plan import SweepPlan, chunk_size
+from feed_axis_sim.sweep.plan import MAX_CHUNK, SweepPlan, chunk_sizes
 from feed_axis_sim.sweep.space import parse_grid, parse_random
 from sweep_helpers import CONFIG
 
@@ -94,7 +96,13 @@ def test_the_cli_refuses_a_bad_value_with_exit_2_and_one_line(capsys, tmp_path):
 
 
 def test_chunks_and_kv_groups(cfg):
-    assert chunk_size(10, 2) == 3 and chunk_size(100000, 2) == 64 and chunk_size(1, 8) == 1
+    assert chunk_sizes(10, 2) == [3, 2, 2, 1, 1, 1] and chunk_sizes(1, 8) == [1] and chunk_sizes(0, 2) == []
+    big = chunk_sizes(100000, 2)
+    assert sum(big) == 100000 and max(big) == MAX_CHUNK and big == sorted(big, reverse=True)
+    # the tasks shrink to the end: none holds more than a quarter of what is left for two workers
+    sizes = chunk_sizes(960, 2)
+    left = [960 - done for done in itertools.accumulate([0, *sizes[:-1]])]
+    assert all(k <= -(-n // 4) for k, n in zip(sizes, left)) and sizes[-1] == 1 and sum(sizes) == 960
     p = SweepPlan.make(cfg, "servo-kv-sweep", ["plant.screw.m_S=100,150", "controller.kv_per_min=1000:3000:500"],
                        [], None, None)
     assert p.kind == "kv"
