@@ -145,7 +145,7 @@ def test_launch_set_overrides_every_node_as_simulate_set_does(tmp_path, servo_co
         (1500, 1.5, 100)
 
 
-@pytest.mark.parametrize("d", [1, 2])
+@pytest.mark.parametrize("d", [1, pytest.param(2, marks=pytest.mark.slow)])     # d = 2: make test-slow
 def test_lockstep_with_a_command_delay_equals_batch_with_it(d, tmp_path, servo_config_path):
     """rates.command_delay_ticks d: the plant applies the command of state k over period k + d
     in lockstep as in batch (d = 0 is the machines' own test above); the delayed run differs

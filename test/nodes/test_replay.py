@@ -16,8 +16,10 @@ def _cli(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
                           timeout=timeout)
 
 
-def test_replaying_the_setpoints_of_a_lockstep_run_reproduces_it(servo_config_path, tmp_path):
-    a = _cli("launch", str(servo_config_path), "--duration", "0.8", "--record", str(tmp_path), "--name", "a")
+def test_replaying_the_setpoints_of_a_recorded_run_reproduces_it(servo_config_path, tmp_path):
+    # the recorded run from the batch path: its bag is a lockstep run's, bit for bit
+    # (test_lockstep_suite), and it takes no DDS graph
+    a = _cli("simulate", str(servo_config_path), "--duration", "0.8", "--record", str(tmp_path), "--name", "a")
     assert a.returncode == 0, a.stderr
     b = _cli("launch", str(servo_config_path), "--setpoints-from", str(tmp_path / "a"),
              "--record", str(tmp_path), "--name", "b")

@@ -105,22 +105,26 @@ def _lines_with_times(proc: subprocess.Popen, t0: float, out: list[tuple[float, 
     return th
 
 
-def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_and_stops_within_the_timeout(tmp_path):
-    """The generator, the monitor and the plant started as `ros2 run` starts them, lockstep,
-    servo_axis.yaml, no controller: the plant's first line names axis_controller within 5 s
-    of its start; with startup_timeout:=20 it ends within 30 s, non-zero, and so do the
-    others (each names what it waits for; none names a node that is up)."""
+def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_stops_within_the_timeout_and_leaves_no_bag(
+        tmp_path):
+    """The generator, the monitor, the plant and the recorder started as `ros2 run` starts
+    them, lockstep, servo_axis.yaml, no controller: the plant's first line names
+    axis_controller within 5 s of its start; with startup_timeout:=8 it ends within 18 s,
+    non-zero, and so do the others (each names what it waits for; none names a node that is
+    up). The run never reached tick 0: the recorder removes what the handshake wrote, so the
+    run name is free for the next try."""
     cfg = CONFIG / "servo_axis.yaml"
-    timeout = 20.0
+    timeout = 8.0
     present = [n for n in NODES if n != "axis_controller"]
-    logs: dict[str, list[tuple[float, str]]] = {n: [] for n in present}
+    run = ("clock_mode:=lockstep", f"startup_timeout:={timeout}")
+    logs: dict[str, list[tuple[float, str]]] = {n: [] for n in (*present, RECORDER)}
     t0 = time.monotonic()
-    procs = {n: _ros2_run(n, cfg, "clock_mode:=lockstep", f"startup_timeout:={timeout}", cwd=tmp_path)
-             for n in present}
+    procs = {n: _ros2_run(n, cfg, *run, "record:=true", cwd=tmp_path) for n in present}
+    procs[RECORDER] = _ros2_run(RECORDER, cfg, *run, "record_dir:=bags", "run_name:=never", cwd=tmp_path)
     readers = [_lines_with_times(p, t0, logs[n]) for n, p in procs.items()]
     ended: dict[str, float] = {}
     try:
-        # bounded by the nodes' own timeout: 20 s from their start, and 10 s for the rest
+        # bounded by the nodes' own timeout: 8 s from their start, and 10 s for the rest
         while len(ended) < len(procs) and time.monotonic() - t0 < timeout + 10.0:
             for n, p in procs.items():
                 if n not in ended and p.poll() is not None:
@@ -133,7 +137,7 @@ def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_and_stops
             p.wait()
         for th in readers:
             th.join(timeout=5)
-    for n in present:
+    for n in procs:
         print(f"\n{n}: exit {procs[n].returncode} at {ended.get(n, float('nan')):.1f} s")
         for t, line in logs[n]:
             print(f"  {t:5.1f} s  {line}")
@@ -143,27 +147,16 @@ def test_a_lockstep_graph_with_the_controller_missing_names_it_at_once_and_stops
     assert "axis_controller" in first and t_first <= 5.0, (t_first, first)
     assert "plant_integrator" in ended and ended["plant_integrator"] <= timeout + 10.0, ended
     assert procs["plant_integrator"].returncode == 1
-    assert any("did not start within 20 s" in line and "axis_controller" in line for _, line in plant), plant
+    assert any(f"did not start within {timeout:g} s" in line and "axis_controller" in line for _, line in plant), plant
     # nothing waits forever, and nothing that did not run says it succeeded
-    assert all(p.returncode not in (0, None) for p in procs.values()), {n: p.returncode for n, p in procs.items()}
+    assert all(procs[n].returncode not in (0, None) for n in present), {n: p.returncode for n, p in procs.items()}
+    assert RECORDER in ended, ended
     # only what is missing is named: after its first line (at once, before discovery) no
-    # node names the monitor or the generator (both up) as what it waits for
+    # node names the monitor, the generator or the recorder (all up) as what it waits for
     for n in present:
         for _, line in logs[n][1:]:
             if "waiting for" in line:
                 waited = line.split("waiting for", 1)[1].split("(arrived", 1)[0]
-                assert "tcp_deviation_monitor" not in waited and "setpoint_generator" not in waited, line
-
-
-def test_a_run_that_never_started_leaves_no_bag(tmp_path):
-    """The controller missing, the recorder up: the run never reaches tick 0, every node stops
-    at its start-up timeout, and the recorder removes what the handshake wrote, so the run
-    name is free for the next try."""
-    cfg = CONFIG / "servo_axis.yaml"
-    run = ("clock_mode:=lockstep", "startup_timeout:=10.0")
-    procs = {n: _ros2_run(n, cfg, *run, "record:=true", cwd=tmp_path) for n in NODES if n != "axis_controller"}
-    procs[RECORDER] = _ros2_run(RECORDER, cfg, *run, "record_dir:=bags", "run_name:=never", cwd=tmp_path)
-    res = _finish(procs, timeout=120)
-    assert all(code != 0 for n, (code, _) in res.items() if n != RECORDER), {n: c for n, (c, _) in res.items()}
-    assert "the run did not start: no bag written" in res[RECORDER][1], res[RECORDER][1][-1500:]
+                assert not any(up in waited for up in ("tcp_deviation_monitor", "setpoint_generator", RECORDER)), line
+    assert any("the run did not start: no bag written" in line for _, line in logs[RECORDER]), logs[RECORDER][-10:]
     assert not (tmp_path / "bags/never").exists()
