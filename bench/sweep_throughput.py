@@ -14,7 +14,8 @@ loop) after a warm-up each (imports, numba's cached kernels, the node matrices o
 over the reference cycle), so the ratio is the engine's, not the start-up's. The load of a shared
 machine drifts within seconds: ``--rounds`` rounds each time the serial loop just before and
 after the cluster (its mean that round's baseline), and the median round is reported, every
-round printed. The cluster's chunks shrink to the end (:func:`feed_axis_sim.sweep.plan.chunk_sizes`).
+round printed. The cluster's chunks shrink to the end (:func:`feed_axis_sim.sweep.plan.chunk_sizes`);
+each round prints, per worker, its tasks, its variants and its idle time at the end (``# round``).
 ``one_variant_path`` is the task's one-variant run (``simulate`` and
 its metrics per variant, what a chunk ran before its rows were stepped together), serially.
 
@@ -144,12 +145,31 @@ def _plain_processes(jobs: list[Any], workers: int) -> float:
         return max(pool.map(_share, [jobs[k::workers] for k in range(workers)], [barrier] * workers))
 
 
-def _cluster(eng: Any, jobs: list[Any]) -> None:
+def _timed_chunk(job: Any) -> tuple[int, float, list[Any]]:
+    """The task function and, for the balance of the workers, its process and end time
+    (``time.monotonic``: one clock for every process of the machine)."""
     from feed_axis_sim.sweep.tasks import run_chunk
+    rows = run_chunk(job)
+    return os.getpid(), time.monotonic(), rows
+
+
+def _cluster(eng: Any, jobs: list[Any]) -> list[str]:
+    """The tasks on the cluster; per worker: its tasks, variants and idle time at the end
+    (from its last task's end to the sweep's)."""
     rows: list[Any] = []
-    eng.map(run_chunk, jobs, lambda job, rr: rows.extend(rr), lambda job, err: rows.append(err))
+    workers: dict[int, list[float]] = {}
+
+    def done(job: Any, out: tuple[int, float, list[Any]]) -> None:
+        pid, end, rr = out
+        w = workers.setdefault(pid, [0, 0, 0.0])
+        w[0], w[1], w[2] = w[0] + 1, w[1] + len(rr), max(w[2], end)
+        rows.extend(rr)
+
+    eng.map(_timed_chunk, jobs, done, lambda job, err: rows.append(err))
+    t_end = time.monotonic()
     n = sum(len(j.variants) for j in jobs)
     assert len(rows) == n and all(isinstance(r, dict) and r["status"] == "ok" for r in rows), rows[:2]
+    return [f"{int(k)} tasks, {int(v)} variants, idle at the end {t_end - e:.3f} s" for k, v, e in workers.values()]
 
 
 def main() -> None:
@@ -191,10 +211,13 @@ def main() -> None:
     with Engine(None, workers) as eng:
         t_start = time.perf_counter() - t0
         eng.client.run(_warm)
-        for _ in range(1 if a.smoke else a.rounds):
+        for k in range(1 if a.smoke else a.rounds):
             before, cpu_before = _timed_cpu(lambda: _serial(jobs))
             w0 = _worker_cpu(eng)
-            dask_s, main_cpu = _timed_cpu(lambda: _cluster(eng, jobs))
+            balance: list[str] = []
+            dask_s, main_cpu = _timed_cpu(lambda: balance.extend(_cluster(eng, jobs)))
+            for j, b in enumerate(balance):
+                print(f"# round {k + 1} worker {j + 1}: {b}", flush=True)
             worker_cpu = _worker_cpu(eng) - w0
             plain = _plain_processes(jobs, workers)
             after, cpu_after = _timed_cpu(lambda: _serial(jobs))

@@ -2,9 +2,10 @@
 
 * ``Engine(None, workers)``: a ``LocalCluster`` on 127.0.0.1 with ``workers`` processes of one
   thread each (default: one per core this process may run on); the plants' stepping holds the
-  GIL, so processes, not threads, scale. Its scheduler queues no task (worker saturation inf):
-  each worker holds its next chunks, and an idle one steals from a busy one; its workers run
-  no statistical profiler (Dask's, sampling every task's stack every 10 ms). Every server of it (scheduler, workers, nannies and
+  GIL, so processes, not threads, scale. Its scheduler hands a worker its next task as the
+  last one ends (Dask's queuing: two tasks per one-thread worker, the one running and the
+  next, the rest on the scheduler), so the plan's shrinking chunks balance the workers; its
+  workers run no statistical profiler (Dask's, sampling every task's stack every 10 ms). Every server of it (scheduler, workers, nannies and
   their HTTP endpoints) listens on 127.0.0.1 only, on ports of the system's choosing. Its
   workers ignore SIGINT (a terminal's Ctrl-C reaches them too): the command's process stops
   the sweep and closes the cluster. Closed with the engine.
@@ -21,7 +22,6 @@ whose worker dies is rescheduled by the scheduler on another worker (up to its
 from __future__ import annotations
 
 import logging
-import math
 import os
 import uuid
 from dataclasses import dataclass
@@ -88,12 +88,18 @@ class Engine:
             logging.getLogger(name).setLevel(logging.ERROR)
         if self.scheduler is None:
             import dask
-            # the scheduler (in this process) sends every task to a worker at once: a worker's next
-            # chunk waits there, not for the round trip of the last one's result (the scheduler's
-            # default holds tasks back at 1.1 per thread); idle workers steal from busy ones. The
-            # workers (which take the config from their nanny) sample no profile of their tasks
-            with dask.config.set({"distributed.scheduler.worker-saturation": math.inf,
-                                  "distributed.worker.profile.enabled": False}):
+            # the scheduler keeps its queue (worker-saturation 1.1: two tasks per one-thread
+            # worker): placed all at once, the tasks would be split by count, not by size (every
+            # task of a sweep has one duration estimate to Dask, so none is stolen), and one worker
+            # idles at the end. The workers (which take the config from their nanny) sample no
+            # profile of their tasks, and keep glibc's own threshold for returning freed memory
+            # (Dask's nanny lowers it to 64 kB: a chunk's arrays, freed and mapped again per chunk,
+            # then cost its tasks 2-4 %: bench/sweep_throughput.py's serial loop in a process with it)
+            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ"))
+            environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+            with dask.config.set({"distributed.scheduler.worker-saturation": 1.1,
+                                  "distributed.worker.profile.enabled": False,
+                                  "distributed.nanny.pre-spawn-environ": environ}):
                 # distributed's constructors and as_completed carry no annotations (the package is py.typed)
                 self.cluster = LocalCluster(  # type: ignore[no-untyped-call]
                     n_workers=self.n_workers or default_workers(), threads_per_worker=1, processes=True,
