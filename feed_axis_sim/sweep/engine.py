@@ -147,14 +147,17 @@ class Engine:
                                    priority=len(jobs) - j)
             futures[f.key] = (f, job)
         try:
-            for f in as_completed([f for f, _ in futures.values()]):  # type: ignore[no-untyped-call]
+            # the results come with their futures (one fetch per batch of finished tasks)
+            done = as_completed([f for f, _ in futures.values()], with_results=True,  # type: ignore[no-untyped-call]
+                                raise_errors=False)
+            for f, result in done:
                 job = futures[f.key][1]
-                try:
-                    result = f.result()
-                except Exception as err:  # noqa: BLE001 - a lost task is reported, the rest go on
-                    on_lost(job, err)
-                else:
+                if f.status == "error":          # a lost task is reported, the rest go on
+                    on_lost(job, result[1])      # (type, exception, traceback)
+                elif f.status == "finished":
                     on_result(job, result)
+                else:
+                    f.result()                   # cancelled: raises
                 futures.pop(f.key)
                 f.release()
         except BaseException:
