@@ -36,7 +36,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 # as the workers run (distributed's pre-spawn environment) and as bench/run_all.py runs: one BLAS thread
 for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -47,6 +47,19 @@ ROOT = Path(__file__).resolve().parents[1]
 PER_CORE_TARGET = 100.0
 #: the cluster-over-serial target on two idle cores
 CLUSTER_TARGET = 1.8
+
+
+class Round(NamedTuple):
+    """One (serial, cluster, serial) round [s]: the serial loop's wall and CPU time (the mean of
+    before and after), the cluster's wall time, its workers' and this process's CPU time, and
+    the plain processes' wall time."""
+
+    serial: float
+    cluster: float
+    serial_cpu: float
+    worker_cpu: float
+    main_cpu: float
+    plain: float
 
 
 def line(name: str, value: float, unit: str, base: float, base_unit: str | None = None, note: str = "") -> None:
@@ -206,7 +219,7 @@ def main() -> None:
     one_by_one, one_cpu = _timed_cpu(lambda: _one_by_one(jobs))
     # rounds of (serial, cluster, serial): the load of a shared machine drifts within seconds,
     # so each round's ratio has its own baseline around it; the median round is reported
-    rounds: list[tuple[float, float, float, float, float, float, float]] = []
+    rounds: list[Round] = []
     t0 = time.perf_counter()
     with Engine(None, workers) as eng:
         t_start = time.perf_counter() - t0
@@ -221,16 +234,18 @@ def main() -> None:
             worker_cpu = _worker_cpu(eng) - w0
             plain = _plain_processes(jobs, workers)
             after, cpu_after = _timed_cpu(lambda: _serial(jobs))
-            rounds.append((0.5 * (before + after), dask_s, 0.5 * (cpu_before + cpu_after), worker_cpu, main_cpu,
-                           0.5 * (before + after) / dask_s, plain))
+            rounds.append(Round(0.5 * (before + after), dask_s, 0.5 * (cpu_before + cpu_after), worker_cpu, main_cpu,
+                                plain))
         kv_study_s = _timed(lambda: _cluster(eng, kv_study.jobs(kv_study.variants(), workers)))
         kv_run_s = _timed(lambda: _cluster(eng, kv_run.jobs(kv_run.variants(), workers)))
         m = 40 if a.smoke else 400
         t_task = _timed(lambda: eng.map(_noop, list(range(m)), lambda job, r: None, lambda job, err: None)) / m
     print("# rounds (serial s, cluster s, ratio, plain processes s, ratio): " + "; ".join(
-        f"{r[0]:.3f}, {r[1]:.3f}, {r[5]:.3f}, {r[6]:.3f}, {r[0] / r[6]:.3f}" for r in rounds), flush=True)
-    serial, dask_s, serial_cpu, worker_cpu, main_cpu, _, _ = sorted(rounds, key=lambda r: r[5])[len(rounds) // 2]
-    plain_ratio = sorted(r[0] / r[6] for r in rounds)[len(rounds) // 2]
+        f"{r.serial:.3f}, {r.cluster:.3f}, {r.serial / r.cluster:.3f}, {r.plain:.3f}, {r.serial / r.plain:.3f}"
+        for r in rounds), flush=True)
+    serial, dask_s, serial_cpu, worker_cpu, main_cpu, _ = sorted(rounds, key=lambda r: r.serial / r.cluster)[
+        len(rounds) // 2]
+    plain_ratio = sorted(r.serial / r.plain for r in rounds)[len(rounds) // 2]
     cluster_cpu = worker_cpu + main_cpu      # the workers' and the scheduler's (this process)
     kv_one_s = _timed(lambda: _one_by_one(kv_run.jobs(kv_run.variants(), 1)))
     n, t_v = len(variants), serial / len(variants)
